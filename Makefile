@@ -16,10 +16,23 @@ $(STAMP): pyproject.toml
 
 setup: setup-system $(STAMP)
 
-# Debian packages the later stages need (none yet beyond Python); kept here so that one
-# place installs them on a fresh machine.
+# Debian packages the later stages need, installed only when missing (fast when all are there):
+# EGL + Mesa for headless GL (llvmpipe without a GPU), Chromium for the browser viewer's tests.
+SYSTEM_PACKAGES := libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri chromium
+
 setup-system:
-	@true
+	@missing=""; \
+	for p in $(SYSTEM_PACKAGES); do \
+	  dpkg -s $$p 2>/dev/null | grep -q '^Status: install ok installed' \
+	    || missing="$$missing $$p"; \
+	done; \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" != 0 ]; then \
+	  echo "setup-system: not root, skipping; install these Debian packages:$$missing"; exit 0; \
+	fi; \
+	echo "setup-system: installing$$missing"; \
+	export DEBIAN_FRONTEND=noninteractive; \
+	apt-get update -qq && apt-get install -y -qq --no-install-recommends $$missing
 
 demo: setup
 	@start=$$(date +%s); $(BIN)/btfquilt demo -o out/demo --force; \

@@ -14,3 +14,13 @@ TOL = {
 
 #: Quadrature error of an integral over the hemisphere with the 4000-point Fibonacci set.
 HEMISPHERE_QUADRATURE = 0.01
+
+#: Rendering. GL against the CPU reference on the same inputs (float32 arithmetic, GL's own
+#: bilinear weights and transcendental functions): relative to the value, with a floor.
+GL_VS_CPU = {"rtol": 2e-3, "atol": 2e-5}
+#: The light table (bilinear over a 32x32 equal-area grid, half floats) against the exact
+#: decode: RMS relative to the RMS value.
+LIGHT_TABLE_REL_RMS = 2e-2
+#: Golden images (8-bit sRGB): mean and 99th percentile of the absolute difference, in levels.
+GOLDEN_MEAN = 1.5
+GOLDEN_P99 = 12

@@ -1,0 +1,254 @@
+"""The CPU reference (numpy): the shaders' math for given surface points.
+
+Each function mirrors one GLSL file (named in its docstring), so that the tests can hold the GL
+image against it point by point, and it against ground truth from the dense BTF
+(:func:`ground_truth`). Inputs are what the fragment stage receives: output texel coordinates
+``st`` (x along columns, y down the rows) with their screen-space footprint ``lod``, and
+tangent-space view and light vectors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..btf import BTF
+from ..directions import hemisphere_to_square
+from ..synth.quilting_map import QuiltingMap
+from .material import RenderMaterial
+
+__all__ = ["Taps", "display", "evaluate", "ground_truth", "radiance", "view_weights"]
+
+F32 = NDArray[np.float32]
+FILTERS = {"nearest": 0, "bilinear": 1, "full": 2}
+TONEMAPS = {"clip": 0, "reinhard": 1, "aces": 2}
+
+
+def _unit(v: ArrayLike) -> NDArray[np.float64]:
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-30)
+
+
+def view_weights(mat: RenderMaterial, view: ArrayLike) -> tuple[NDArray[np.intp], F32]:
+    """``views.glsl``: enclosing view samples (n, 3) and their weights (n, 3)."""
+    d = _unit(view).reshape(-1, 3)
+    faces = mat.textures["u_view_faces"].levels[0]
+    res = faces.shape[0]
+    cell = np.clip((hemisphere_to_square(d) * res).astype(np.intp), 0, res - 1)
+    idx = faces[cell[:, 1], cell[:, 0], :3].astype(np.intp)
+    dirs = mat.uniforms["u_view_dirs"].astype(np.float64)
+    a, b, c = dirs[idx[:, 0]], dirs[idx[:, 1]], dirs[idx[:, 2]]
+    det = np.einsum("ni,ni->n", a, np.cross(b, c))
+    w = (
+        np.stack(
+            [
+                np.einsum("ni,ni->n", d, np.cross(b, c)),
+                np.einsum("ni,ni->n", d, np.cross(c, a)),
+                np.einsum("ni,ni->n", d, np.cross(a, b)),
+            ],
+            axis=1,
+        )
+        / det[:, None]
+    )
+    v = mat.defines["VIEW_COUNT"]
+    w = np.maximum(w, 0.0) * (idx != v)
+    w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-20)
+    return np.minimum(idx, v - 1), w.astype(np.float32)
+
+
+@dataclass
+class Taps:
+    """``texels.glsl``: per point, the sample texels and weights of level 0 and the mip lookup."""
+
+    texels: NDArray[np.intp]  # (n, taps) flat sample texel indices
+    weights: F32  # (n, taps)
+    level0: F32  # (n,)
+    mip_uv: F32  # (n, 2)
+    mip_lod: F32  # (n,)
+
+    @classmethod
+    def at(cls, mat: RenderMaterial, st: ArrayLike, lod: ArrayLike, filter: str = "full") -> Taps:
+        st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+        lod = np.asarray(lod, dtype=np.float64).reshape(-1)
+        qm = mat.qmap.indices
+        ho, wo = qm.shape[:2]
+        ws = mat.model.size[1]
+
+        def lookup(x: NDArray[np.intp], y: NDArray[np.intp]) -> NDArray[np.intp]:
+            rc = qm[np.mod(y, ho), np.mod(x, wo)].astype(np.intp)
+            return rc[..., 0] * ws + rc[..., 1]
+
+        mode = FILTERS[filter]
+        first = float(mat.mip_first)
+        level0 = np.ones(len(st))
+        if mode == 2:
+            level0 = np.where(lod > 0, np.clip(1.0 - lod / first, 0.0, 1.0), 1.0)
+        if mode == 0:
+            f = np.floor(st).astype(np.intp)
+            texels = lookup(f[:, 0], f[:, 1])[:, None]
+            weights = np.ones((len(st), 1))
+        else:
+            p = st - 0.5
+            i = np.floor(p).astype(np.intp)
+            fx, fy = (p - np.floor(p)).T
+            ox = np.array([0, 1, 0, 1])
+            oy = np.array([0, 0, 1, 1])
+            texels = lookup(i[:, :1] + ox, i[:, 1:] + oy)
+            weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], 1)
+        return cls(
+            texels,
+            weights.astype(np.float32),
+            level0.astype(np.float32),
+            (st / np.array([wo, ho])).astype(np.float32),
+            np.maximum(lod - first, 0.0).astype(np.float32),
+        )
+
+    def data(self, mat: RenderMaterial) -> F32:
+        """The filtered per-texel data (n, layers*4): level 0 blended with the mips."""
+        out = np.einsum("nt,ntc->nc", self.weights, mat.sample_data[self.texels])
+        out *= self.level0[:, None]
+        coarse = self.level0 < 1
+        if coarse.any():
+            levels = [a.astype(np.float32) for a in mat.textures["u_mips"].levels]
+            m = _trilinear(levels, self.mip_uv[coarse], self.mip_lod[coarse])
+            out[coarse] += (1 - self.level0[coarse, None]) * m
+        return out
+
+
+def _bilinear_repeat(level: F32, uv: F32) -> F32:
+    """GL LINEAR with REPEAT on (layers, h, w, 4) at uv (n, 2): (n, layers*4)."""
+    _, h, w, _ = level.shape
+    x, y = uv[:, 0] * w - 0.5, uv[:, 1] * h - 0.5
+    x0, y0 = np.floor(x).astype(np.intp), np.floor(y).astype(np.intp)
+    fx, fy = (x - x0)[:, None, None], (y - y0)[:, None, None]
+
+    def at(yy: NDArray[np.intp], xx: NDArray[np.intp]) -> F32:
+        return level[:, np.mod(yy, h), np.mod(xx, w)].transpose(1, 0, 2)  # (n, layers, 4)
+
+    v = (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * (
+        (1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)
+    )
+    return v.reshape(len(uv), -1)
+
+
+def _trilinear(levels: list[F32], uv: F32, lod: F32) -> F32:
+    """GL LINEAR_MIPMAP_LINEAR at uv and lod (clamped to the chain)."""
+    lod = np.clip(lod, 0.0, len(levels) - 1)
+    lo = np.floor(lod).astype(np.intp)
+    hi = np.minimum(lo + 1, len(levels) - 1)
+    f = (lod - lo)[:, None]
+    out = np.empty((len(uv), levels[0].shape[0] * 4), np.float32)
+    for lv in np.unique(lo):
+        s = lo == lv
+        a = _bilinear_repeat(levels[lv], uv[s])
+        b = _bilinear_repeat(levels[hi[s][0]], uv[s])
+        out[s] = (1 - f[s]) * a + f[s] * b
+    return out
+
+
+def _light_table(mat: RenderMaterial, views: NDArray[np.intp], light: NDArray[np.float64]) -> F32:
+    """Bilinear light-table values (n, 3, channels) of view samples ``views`` (n,)."""
+    table = mat.table_values()  # (V, 3, res, res, ch)
+    res = table.shape[2]
+    q = np.clip(hemisphere_to_square(light) * res, 0.5, res - 0.5) - 0.5
+    i0 = np.minimum(np.floor(q).astype(np.intp), res - 2)
+    f = (q - i0).astype(np.float32)
+    x0, y0 = i0[:, 0], i0[:, 1]
+    fx, fy = f[:, :1, None], f[:, 1:, None]
+    t = table[views]  # (n, 3, res, res, ch)
+    n = np.arange(len(views))
+
+    def at(yy: NDArray[np.intp], xx: NDArray[np.intp]) -> F32:
+        return t[n, :, yy, xx]
+
+    return (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * (
+        (1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)
+    )
+
+
+def _decode_transfer(mat: RenderMaterial, e: F32) -> F32:
+    if mat.defines["TRANSFER_SRGB"]:
+        e = np.where(e > 0.04045, ((np.maximum(e, 0) + 0.055) / 1.055) ** 2.4, e / 12.92)
+    return np.maximum(e, 0.0).astype(np.float32)
+
+
+def evaluate(mat: RenderMaterial, data: F32, view: ArrayLike, light: ArrayLike) -> F32:
+    """``decode.glsl``: the BTF value (n, 3) of filtered per-texel ``data`` (n, layers*4) for
+    tangent-space view and light directions (n, 3)."""
+    vi, vw = view_weights(mat, view)
+    ld = _unit(light).reshape(-1, 3)
+    e = np.zeros((len(vi), 3), np.float32)
+    if mat.pca:
+        for i in range(3):
+            d = _light_table(mat, vi[:, i], ld)  # (n, 3, ch)
+            e += vw[:, i : i + 1] * np.einsum("nch,nh->nc", d, data)
+    else:
+        g = mat.defines["VIEW_LAYERS"]
+        k = mat.model.basis.count
+        y = mat.model.basis(ld).astype(np.float32)  # (n, K)
+        x = data.reshape(len(vi), -1, g * 4)[..., : 3 * k].reshape(len(vi), -1, k, 3)
+        for i in range(3):
+            xv = x[np.arange(len(vi)), vi[:, i]]  # (n, K, 3)
+            e += vw[:, i : i + 1] * np.einsum("nk,nkc->nc", y, xv)
+    return _decode_transfer(mat, e)
+
+
+def radiance(
+    mat: RenderMaterial,
+    st: ArrayLike,
+    lod: ArrayLike,
+    view_ts: ArrayLike,
+    light_ts: ArrayLike,
+    light_color: ArrayLike,
+    filter: str = "full",
+) -> F32:
+    """``btf.frag`` up to the display transform: linear radiance (n, 3) at points with
+    tangent-space view vectors (n, 3), vectors to the lights (n, L, 3) and light colours times
+    intensities (L, 3)."""
+    data = Taps.at(mat, st, lod, filter).data(mat)
+    lt = np.asarray(light_ts, dtype=np.float64).reshape(len(data), -1, 3)
+    col = np.asarray(light_color, dtype=np.float32).reshape(-1, 3)
+    out = np.zeros((len(data), 3), np.float32)
+    for li in range(lt.shape[1]):
+        vec = lt[:, li]
+        e = evaluate(mat, data, view_ts, vec)
+        up = (vec[:, 2] > 0)[:, None]
+        out += np.where(up, col[li] * e / np.einsum("ni,ni->n", vec, vec)[:, None], 0.0)
+    return out
+
+
+def display(rgb: ArrayLike, exposure: float = 1.0, tonemap: str = "clip") -> F32:
+    """``tonemap.glsl``: exposure, tone mapping, sRGB encoding; values in [0, 1]."""
+    c = np.asarray(rgb, dtype=np.float32) * np.float32(exposure)
+    if tonemap == "reinhard":
+        c = c / (1 + c)
+    elif tonemap == "aces":
+        c = (c * (2.51 * c + 0.03)) / (c * (2.43 * c + 0.59) + 0.14)
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c > 0.0031308, 1.055 * c ** (1 / 2.4) - 0.055, 12.92 * c).astype(np.float32)
+
+
+def ground_truth(
+    btf: BTF, qmap: QuiltingMap | None, st: ArrayLike, view_ts: ArrayLike, light_ts: ArrayLike
+) -> F32:
+    """The dense BTF at points (nearest output texel through ``qmap``), interpolated
+    barycentrically among the enclosing measured view and light directions: (n, 3)."""
+    st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+    f = np.floor(st).astype(np.intp)
+    if qmap is None:
+        r, c = np.mod(f[:, 1], btf.data.shape[2]), np.mod(f[:, 0], btf.data.shape[3])
+    else:
+        ho, wo = qmap.size
+        rc = qmap.indices[np.mod(f[:, 1], ho), np.mod(f[:, 0], wo)].astype(np.intp)
+        r, c = rc[:, 0], rc[:, 1]
+    vi, vw = btf.views.enclosing(_unit(view_ts).reshape(-1, 3))
+    li, lw = btf.lights.enclosing(_unit(light_ts).reshape(-1, 3))
+    out = np.zeros((len(st), 3), np.float32)
+    data = np.asarray(btf.data)
+    for a in range(3):
+        for b in range(3):
+            w = (vw[:, a] * lw[:, b])[:, None]
+            out += (w * data[vi[:, a], li[:, b], r, c]).astype(np.float32)
+    return out

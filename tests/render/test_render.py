@@ -1,0 +1,238 @@
+"""The BTF program: GL against the CPU reference, the reference against the exact decode and
+the dense BTF, lights, filtering through the Quilting Map, golden images."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from tolerances import GL_VS_CPU, GOLDEN_MEAN, GOLDEN_P99, LIGHT_TABLE_REL_RMS, TOL
+
+from btfquilt.errors import BtfquiltError
+from btfquilt.render import reference
+from btfquilt.render.camera import Camera, PointLight
+from btfquilt.render.context import check_gl_error
+from btfquilt.render.material import RenderMaterial
+from btfquilt.render.mesh import plane, torus_knot
+from btfquilt.render.renderer import Renderer
+from btfquilt.synth.quilting_map import QuiltingMap
+
+GOLDEN = Path(__file__).parent / "golden"
+CAMERA = Camera.orbit(20.0, 50.0, 2.6)
+LIGHT = PointLight((0.5, 1.5, 0.8), 3.0)
+
+
+@pytest.fixture(autouse=True)
+def gl_clean(gl_ctx):
+    """GL error state is clear before and after every test."""
+    check_gl_error(gl_ctx, "before the test")
+    yield
+    check_gl_error(gl_ctx, "after the test")
+
+
+@pytest.fixture(scope="module")
+def renderers(gl_ctx, materials):
+    out = {p: Renderer(m, (96, 96), gl_ctx) for p, m in materials.items()}
+    yield out
+    for r in out.values():
+        r.release()
+
+
+def gbuffer(r: Renderer, mesh, camera, lights, **kw):
+    """The fragment stage's inputs, per covered pixel: st, lod, view and light vectors."""
+    st = r.render(mesh, camera, lights, output="st", **kw)
+    view = r.render(mesh, camera, lights, output="view", **kw)
+    light = r.render(mesh, camera, lights, output="light", **kw)
+    cov = view[..., 3] > 0
+    lod = np.log2(np.maximum(st[cov][:, 2], st[cov][:, 3]))
+    return cov, st[cov][:, :2], lod, view[cov][:, :3], light[cov][:, None, :3]
+
+
+@pytest.mark.parametrize("form", ["paper", "balanced"])
+@pytest.mark.parametrize("filter", ["nearest", "bilinear", "full"])
+def test_gl_matches_the_cpu_reference(renderers, form, filter):
+    r = renderers[form]
+    kw = {"uv_scale": 2.5, "filter": filter}
+    cov, st, lod, view, light = gbuffer(r, plane(), CAMERA, [LIGHT], **kw)
+    assert cov.sum() > 3000
+    assert (lod > 0).any() and (lod < 0).any()  # both magnified and minified pixels
+    gl = r.render(plane(), CAMERA, [LIGHT], output="linear", **kw)[cov][:, :3]
+    cpu = reference.radiance(r.material, st, lod, view, light, [LIGHT.radiant], filter)
+    assert cpu.max() > 0.05
+    np.testing.assert_allclose(gl, cpu, **GL_VS_CPU)
+
+
+def test_lights_add_up_and_follow_the_inverse_square_law(renderers):
+    r = renderers["balanced"]
+    a, b = PointLight((0.5, 1.5, 0.8), 2.0), PointLight((-1.0, 0.8, -0.3), 1.0, (1.0, 0.5, 0.2))
+    both = r.render(plane(), CAMERA, [a, b], output="linear")[..., :3]
+    one = r.render(plane(), CAMERA, [a], output="linear")[..., :3]
+    two = r.render(plane(), CAMERA, [b], output="linear")[..., :3]
+    np.testing.assert_allclose(both, one + two, **TOL["float32"])
+    far = PointLight(np.array(a.position) * 2.0, 4.0)  # same direction, a quarter irradiance
+    centre = r.render(plane(), Camera((0, 3, 0.01), (0, 0, 0)), [a], output="linear")
+    centre_far = r.render(plane(), Camera((0, 3, 0.01), (0, 0, 0)), [far], output="linear")
+    c = slice(46, 50)
+    ratio = centre_far[c, c, :3].mean() / centre[c, c, :3].mean()
+    assert ratio == pytest.approx(0.5, rel=0.05)
+
+
+@pytest.mark.parametrize("form", ["paper", "balanced"])
+def test_reference_matches_the_exact_decode(materials, models, rng, form):
+    mat, model = materials[form], models[form]
+    n = 3000
+    rows, cols = rng.integers(0, 16, n), rng.integers(0, 16, n)
+    view = rng.normal(size=(n, 3))
+    light = rng.normal(size=(n, 3))
+    view[:, 2], light[:, 2] = np.abs(view[:, 2]) + 0.1, np.abs(light[:, 2]) + 0.1
+    data = mat.sample_data[rows * 16 + cols]
+    got = reference.evaluate(mat, data, view, light)
+    want = model.evaluate(rows, cols, view, light)
+    rel = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want**2))
+    assert rel < (LIGHT_TABLE_REL_RMS if form == "balanced" else TOL["float16"]["rtol"] * 5)
+
+
+@pytest.mark.parametrize("form", ["paper", "balanced"])
+def test_reference_matches_the_dense_btf_within_the_compression_error(
+    materials, models, beetle16, rng, form
+):
+    mat = materials[form]
+    n = 4000
+    vi, li = rng.integers(0, 81, n), rng.integers(0, 81, n)
+    st = rng.random((n, 2)) * 32
+    view, light = beetle16.views.vectors[vi], beetle16.lights.vectors[li]
+    data = reference.Taps.at(mat, st, np.full(n, -1.0), "nearest").data(mat)
+    got = reference.evaluate(mat, data, view, light)
+    truth = reference.ground_truth(beetle16, mat.qmap, st, view, light)
+    # Against the codec's own reconstruction at the same samples, the renderer adds little.
+    recon = models[form].evaluate(
+        *np.divmod(reference.Taps.at(mat, st, np.full(n, -1.0), "nearest").texels[:, 0], 16),
+        view,
+        light,
+    )
+
+    def psnr(a, b):
+        a = reference.display(a)
+        b = reference.display(b)
+        return 10 * np.log10(1.0 / np.mean((a - b) ** 2))
+
+    assert psnr(got, truth) > psnr(recon, truth) - 0.5
+
+
+def test_a_light_moving_to_grazing_darkens_and_moves_highlights_as_the_dense_btf_does(
+    renderers, beetle16
+):
+    """Per light elevation, GL against the dense BTF rendered from the same fragment inputs:
+    the mean falls alike, and the bright parts (smoothed over 8x8 pixels) sit alike."""
+    r = renderers["paper"]
+    means, truths = [], []
+    for elev in (85, 60, 35, 12):
+        e = np.radians(elev)
+        light = PointLight((1.6 * np.cos(e), 1.6 * np.sin(e), 0.0), 3.0)
+        cov, st, _, view, lvec = gbuffer(r, plane(), CAMERA, [light], filter="nearest")
+        gl = r.render(plane(), CAMERA, [light], output="linear", filter="nearest")[..., :3]
+        d2 = np.einsum("ni,ni->n", lvec[:, 0], lvec[:, 0])[:, None]
+        truth = np.zeros_like(gl)
+        truth[cov] = reference.ground_truth(beetle16, r.material.qmap, st, view, lvec[:, 0])
+        truth[cov] *= 3 / d2
+        means.append(gl[cov].mean())
+        truths.append(truth[cov].mean())
+        blur_gl = gl.sum(-1).reshape(12, 8, 12, 8).mean(axis=(1, 3))
+        blur_t = truth.sum(-1).reshape(12, 8, 12, 8).mean(axis=(1, 3))
+        corr = np.corrcoef(blur_gl.ravel(), blur_t.ravel())[0, 1]
+        assert corr > (0.9 if elev > 20 else 0.75)  # order-4 SH fits grazing light worst
+    assert means[-1] < 0.6 * means[0] and truths[-1] < 0.6 * truths[0]  # grazing is darker
+    # Within 0.15 of the mean at the top light (order-4 SH overshoots at grazing light).
+    np.testing.assert_allclose(np.array(means) / means[0], np.array(truths) / truths[0], atol=0.15)
+
+
+def test_magnification_is_smooth_through_the_map(renderers):
+    r = renderers["balanced"]
+    close = Camera((0.0, 0.35, 0.05), (0.0, 0.0, 0.0), fov_y=30)
+    jumps = {}
+    for f in ("nearest", "bilinear"):
+        img = r.render(plane(), close, [LIGHT], output="linear", filter=f)[..., :3].sum(-1)
+        d = np.abs(np.diff(img, axis=1))
+        jumps[f] = np.percentile(d, 99.5) / (np.median(d) + 1e-9)
+    # Nearest shows blocks: few large steps, mostly flat; bilinear spreads them.
+    assert jumps["bilinear"] < 0.5 * jumps["nearest"]
+
+
+def test_minification_with_mips_is_close_to_a_supersampled_reference(gl_ctx, materials):
+    """A plane seen from far above, the texture repeated 16 times: about 8 output texels per
+    pixel. Mips come close to an 8x8 supersampled image; level 0 alone aliases."""
+    mat = materials["balanced"]
+    top = Camera((0.0, 8.0, 0.001), (0.0, 0.0, 0.0), fov_y=16)
+    light = PointLight((0.3, 6.0, 0.5), 40.0)
+    kw = {"output": "linear", "uv_scale": 16}
+    with Renderer(mat, (768, 768), gl_ctx) as hi:
+        ref = hi.render(plane(), top, [light], filter="bilinear", **kw)[..., :3]
+    ref = ref.reshape(96, 8, 96, 8, 3).mean(axis=(1, 3))
+    with Renderer(mat, (96, 96), gl_ctx) as lo:
+        _, _, lod, _, _ = gbuffer(lo, plane(), top, [light], uv_scale=16)
+        assert np.median(lod) > 2.0
+        err = {}
+        for f in ("bilinear", "full"):
+            img = lo.render(plane(), top, [light], filter=f, **kw)[..., :3]
+            err[f] = np.sqrt(np.mean((img - ref) ** 2))
+    assert err["full"] < 0.5 * err["bilinear"]
+
+
+def test_a_tileable_map_wraps_like_an_explicit_tiling(gl_ctx, materials, qmap, models):
+    """UV scale 2 on the map equals the map tiled 2x2 at UV scale 1: no crack at the wrap."""
+    tiled = QuiltingMap(
+        np.tile(qmap.indices, (2, 2, 1)), np.tile(qmap.patch_ids, (2, 2)), dict(qmap.meta)
+    )
+    mat2 = RenderMaterial.build(models["balanced"], tiled)
+    top = Camera((0.0, 2.4, 0.001), (0.0, 0.0, 0.0), fov_y=45)
+    with (
+        Renderer(materials["balanced"], (128, 128), gl_ctx) as a,
+        Renderer(mat2, (128, 128), gl_ctx) as b,
+    ):
+        ia = a.render(plane(), top, [LIGHT], output="linear", filter="bilinear", uv_scale=2)
+        ib = b.render(plane(), top, [LIGHT], output="linear", filter="bilinear")
+    np.testing.assert_allclose(ia, ib, **GL_VS_CPU)
+
+
+def test_overlays_mark_the_map_and_its_seams(renderers):
+    r = renderers["balanced"]
+    top = Camera((0.0, 2.4, 0.001), (0.0, 0.0, 0.0), fov_y=45)
+    plain = r.render(plane(), top, [LIGHT])
+    seams = r.render(plane(), top, [LIGHT], overlay="seams")
+    qm = r.render(plane(), top, [LIGHT], overlay="quilting-map")
+    red = (seams[..., 0] > 150) & (seams[..., 1] < 100)
+    assert 0.02 < red.mean() < 0.6
+    assert (plain != seams).any() and (qm[..., 2] == 128).mean() > 0.3
+
+
+def test_bad_arguments_get_clear_errors(renderers):
+    r = renderers["balanced"]
+    with pytest.raises(BtfquiltError, match="point lights"):
+        r.render(plane(), CAMERA, [])
+    with pytest.raises(BtfquiltError, match="point lights"):
+        r.render(plane(), CAMERA, [LIGHT] * 5)
+    with pytest.raises(BtfquiltError) as e:
+        r.render(plane(), CAMERA, [LIGHT], filter="cubic")
+    assert e.value.field == "filter"
+
+
+@pytest.mark.parametrize("form", ["paper", "balanced"])
+def test_golden_torus_knot(gl_ctx, materials, form, tmp_path_factory):
+    with Renderer(materials[form], (160, 120), gl_ctx) as r:
+        img = r.render(
+            torus_knot(), Camera.orbit(30, 25, 4.0), [LIGHT], uv_scale=(8, 1), exposure=2
+        )
+    path = GOLDEN / f"torus-knot-{form}.png"
+    if not path.exists():  # first run writes the golden image; commit it
+        path.parent.mkdir(exist_ok=True)
+        Image.fromarray(img).save(path)
+    want = np.asarray(Image.open(path).convert("RGB"))
+    diff = np.abs(img.astype(int) - want.astype(int))
+    if diff.mean() > GOLDEN_MEAN or np.percentile(diff, 99) > GOLDEN_P99:
+        out = tmp_path_factory.mktemp("golden")
+        Image.fromarray(img).save(out / "image.png")
+        Image.fromarray(want).save(out / "reference.png")
+        Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(out / "difference.png")
+        pytest.fail(f"torus knot ({form}) differs from {path}: see {out}")
