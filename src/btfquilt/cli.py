@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -366,38 +366,121 @@ def _materials(a: argparse.Namespace) -> dict[str, Any]:
 
 
 def _add_demo(sub: Any) -> None:
-    p = sub.add_parser("demo", help="the main job on the built-in default material")
+    p = sub.add_parser("demo", help="the main job: the paper's experiment end to end, a report")
     p.add_argument("-o", "--output", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--material", default=DEFAULT_MATERIAL)
-    p.add_argument("--size", type=int, default=64)
+    p.add_argument("--material", default=DEFAULT_MATERIAL, help="built-in material to sample")
+    p.add_argument("--btf", help="use this BTF store (e.g. an imported one) instead of sampling")
+    p.add_argument("--size", type=int, default=64, help="sample edge in texels (default 64)")
+    p.add_argument("--patch", type=int, default=32, help="patch edge (default 32)")
+    p.add_argument("--output-size", type=int, default=256, help="synthesized edge (default 256)")
+    p.add_argument("--render-size", type=int, default=512, help="figure edge in pixels")
+    p.add_argument("--frames", type=int, default=48, help="turntable frames (default 48)")
     p.add_argument("--force", action="store_true", help="overwrite earlier outputs")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=_demo)
 
 
 def _demo(a: argparse.Namespace) -> dict[str, Any]:
-    from .directions import ubo2003
-    from .preview import save_contact_sheet
-    from .sample import sample_material
+    from .demo import DemoOptions, run_demo
 
-    out = Path(a.output)
-    out.mkdir(parents=True, exist_ok=True)
-    stages: list[dict[str, Any]] = []
-
-    def stage(name: str, fn: Callable[[], Any]) -> Any:
-        print(f"[{len(stages) + 1}] {name} ...", file=sys.stderr, flush=True)
-        t = time.perf_counter()
-        result = fn()
-        stages.append({"stage": name, "seconds": round(time.perf_counter() - t, 2)})
-        return result
-
-    store = out / f"{a.material}.btf.zarr"
-    sheet = out / f"{a.material}-sheet.png"
-    btf = stage(
-        f"sample {a.material} {a.size}x{a.size} at the UBO2003 directions",
-        lambda: sample_material(a.material, a.size, ubo2003(), out=store, force=a.force),
+    opts = DemoOptions(
+        material=a.material,
+        size=a.size,
+        patch=a.patch,
+        output_size=a.output_size,
+        btf=a.btf,
+        render_size=a.render_size,
+        frames=a.frames,
     )
-    stage("contact sheet", lambda: save_contact_sheet(btf, sheet, force=a.force))
-    return {"stages": stages, "outputs": {"btf": str(store), "contact_sheet": str(sheet)}}
+    result = run_demo(a.output, opts, a.force)
+    if not a.json:
+        print(f"{'stage':58s} {'seconds':>8s}  produced", file=sys.stderr)
+        for row in result["stages"]:
+            print(f"{row['stage']:58s} {row['seconds']:8.2f}  {row['produced']}", file=sys.stderr)
+        total = sum(r["seconds"] for r in result["stages"])
+        print(f"{'total':58s} {total:8.2f}", file=sys.stderr)
+        return {"report": result["report"]}
+    return result
+
+
+def _add_render(sub: Any) -> None:
+    from .render.material import REALTIME_COMPONENTS
+
+    p = sub.add_parser("render", help="render a material bundle on a mesh (headless GL)")
+    p.add_argument("bundle", help="a compressed material bundle, NAME.btfc")
+    p.add_argument("-o", "--output", required=True, help="output PNG")
+    p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
+    p.add_argument("--mesh", default="torus-knot", help="plane, sphere, torus-knot or a file")
+    p.add_argument(
+        "--light",
+        action="append",
+        help="point light X,Y,Z[:INTENSITY][:R,G,B] (repeatable, up to 4; default one above)",
+    )
+    p.add_argument("--camera", help="orbit:AZ,EL,DIST or eye=X,Y,Z;target=X,Y,Z;fov=DEG")
+    p.add_argument("--size", type=_size, default=(768, 1024), help="WxH (default 1024x768)")
+    p.add_argument("--uv-scale", type=float, default=1.0, help="texture repeats (default 1)")
+    p.add_argument("--exposure", type=float, default=1.0)
+    p.add_argument("--tonemap", choices=("clip", "reinhard", "aces"), default="aces")
+    p.add_argument("--filter", choices=("nearest", "bilinear", "full"), default="full")
+    p.add_argument("--overlay", choices=("none", "quilting-map", "seams"), default="none")
+    p.add_argument(
+        "--components",
+        type=int,
+        default=REALTIME_COMPONENTS,
+        help=f"texel components decoded (default {REALTIME_COMPONENTS}; 0: all)",
+    )
+    p.add_argument("--turntable", help="also write a turntable video, NAME.mp4")
+    p.add_argument("--orbit", choices=("light", "camera"), default="light")
+    p.add_argument("--frames", type=int, default=90, help="turntable frames (default 90)")
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(run=_render)
+
+
+def _render(a: argparse.Namespace) -> dict[str, Any]:
+    from ._atomic import check_output
+    from .render.camera import parse_camera, parse_light
+    from .render.context import gl_info
+    from .render.mesh import get_mesh
+    from .render.renderer import Renderer
+    from .render.scene import (
+        default_camera,
+        default_lights,
+        load_material,
+        save_png,
+        turntable_frames,
+    )
+    from .render.video import write_video
+
+    check_output(a.output, a.force)
+    if a.turntable:
+        check_output(a.turntable, a.force)
+    if a.frames < 1:
+        raise BtfquiltError(f"expected at least 1 frame, got {a.frames}", field="frames")
+    mesh = get_mesh(a.mesh)
+    camera = parse_camera(a.camera) if a.camera else default_camera(mesh)
+    lights = [parse_light(s) for s in a.light] if a.light else default_lights(mesh)
+    material = load_material(a.bundle, a.qmap, a.components or None)
+    kw = {
+        "exposure": a.exposure,
+        "tonemap": a.tonemap,
+        "filter": a.filter,
+        "overlay": a.overlay,
+        "uv_scale": a.uv_scale,
+    }
+    t = time.perf_counter()
+    with Renderer(material, (a.size[1], a.size[0])) as r:  # _size gives (rows, cols)
+        save_png(r.render(mesh, camera, lights, **kw), a.output, a.force)
+        result: dict[str, Any] = {"output": a.output, "seconds": 0.0}
+        if a.turntable:
+            frames = turntable_frames(r, mesh, camera, lights, a.frames, a.orbit, **kw)
+            write_video(frames, a.turntable, a.fps, a.force, total=a.frames)
+            result["turntable"] = a.turntable
+        result["seconds"] = round(time.perf_counter() - t, 3)
+        result["gl"] = gl_info(r.ctx)["renderer"]
+    result["material"] = material.info
+    return result
 
 
 def _add_compress(sub: Any) -> None:
@@ -547,6 +630,7 @@ def parser() -> argparse.ArgumentParser:
         _add_demo,
         _add_compress,
         _add_evaluate_compression,
+        _add_render,
     ):
         add(sub)
     return p

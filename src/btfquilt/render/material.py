@@ -14,13 +14,18 @@ derived. Two decode forms (see ``shaders/decode.glsl``):
 - **per view sample** (``paper``): K light coefficients per texel, view sample and channel, the
   paper's layout; a view stage without texel stage is expanded on the host (exact).
 
+The texel PCA's components come ordered by energy, so the first ones are a level of detail:
+``components`` keeps that many (:data:`REALTIME_COMPONENTS` by default in the renderer's
+front ends, fetches per pixel and light then 9 * 16 / 4 = 36; on the demo material the first 15
+of 61 components cost 0.9 dB, measured in ``benchmarks/bench_render.py``).
+
 Mip levels of the synthesized texture (dense, prefiltered) serve minification: output levels
 ``mip_first`` and coarser, where the first level is the finest whose chain fits ``mip_budget``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -32,9 +37,10 @@ from ..directions import DirectionSet, square_to_hemisphere
 from ..errors import BtfquiltError
 from ..synth.quilting_map import QuiltingMap
 
-__all__ = ["MAX_LIGHTS", "RenderMaterial", "Texture", "identity_map"]
+__all__ = ["MAX_LIGHTS", "REALTIME_COMPONENTS", "RenderMaterial", "Texture", "identity_map"]
 
 MAX_LIGHTS = 4
+REALTIME_COMPONENTS = 15  # with the mean's constant, 16 channels: 4 RGBA layers
 VIEW_FACES_RES = 128
 MAX_LAYERS = 2048  # GL_MAX_ARRAY_TEXTURE_LAYERS on Mesa and ANGLE
 
@@ -81,6 +87,11 @@ def view_faces(views: DirectionSet, res: int = VIEW_FACES_RES) -> NDArray[np.uin
     return out
 
 
+def layers_pca(model: CompressedBTF) -> int:
+    """The texel components a model decodes (0 without the texel stage)."""
+    return 0 if model.components is None else int(model.components.shape[0])
+
+
 def _layers(x: NDArray[Any]) -> NDArray[Any]:
     """(H, W, C) -> (ceil(C/4), H, W, 4), zero-padded channels."""
     h, w, c = x.shape
@@ -119,10 +130,23 @@ class RenderMaterial:
         *,
         light_table_res: int = 32,
         mip_budget: int = 64 << 20,
+        components: int | None = None,
     ) -> RenderMaterial:
         """Lay ``model`` and ``qmap`` (default: the identity map, the raw sample) out for the
-        shaders."""
+        shaders, with the first ``components`` texel components (default: all)."""
         h, w = model.size
+        full = model.components
+        if components is not None and full is not None:
+            if components < 1:
+                raise BtfquiltError(f"expected at least 1, got {components}", field="components")
+            k = min(components, full.shape[0])
+            model = replace(
+                model,
+                coefficients=np.asarray(model.coefficients)[..., :k],
+                offset=model.offset[:k],
+                scale=model.scale[:k],
+                components=full[:k],
+            )
         qmap = identity_map((h, w)) if qmap is None else qmap
         if qmap.sample_shape != (h, w):
             raise BtfquiltError(
@@ -166,6 +190,7 @@ class RenderMaterial:
         mat.info = {
             "name": model.name,
             "form": "texel-pca" if mat.pca else "per-view",
+            "components": None if full is None else [layers_pca(model), int(full.shape[0])],
             "sample": [h, w],
             "output": list(qmap.size),
             "gpu_bytes": {k: t.nbytes for k, t in textures.items()},

@@ -1,0 +1,59 @@
+"""The main job on a reduced size: every stage runs, the report shows every figure offline."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from btfquilt.cli import main
+from btfquilt.demo import DemoOptions, run_demo
+from btfquilt.errors import BtfquiltError
+
+SMALL = DemoOptions(size=16, patch=8, output_size=64, render_size=128, frames=4, rd_crop=16)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    return out, run_demo(out, SMALL)
+
+
+def test_every_stage_runs_and_reports_what_it_made(demo):
+    out, result = demo
+    names = [r["stage"] for r in result["stages"]]
+    assert len(names) == 9 and all(r["seconds"] >= 0 for r in result["stages"])
+    m = result["metrics"]
+    assert m["compression_paper"]["ratio"] > 1 and m["compression_balanced"]["ratio"] > 10
+    assert 0 < m["synthesis"]["seam_ratio"] < m["synthesis"]["seam_ratio_random"]
+    for name in ("report.html", "turntable.mp4", "fig4-torus-knot.png", "rate-distortion.png"):
+        assert (out / name).stat().st_size > 1000
+    assert json.loads((out / "metrics.json").read_text())["metrics"]["synthesis"]
+
+
+def test_the_report_shows_every_figure_in_a_browser_without_network(demo, chromium):
+    out, _ = demo
+    page = chromium.new_page()
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("requestfailed", lambda r: errors.append(r.url))
+    page.goto((out / "report.html").as_uri())
+    page.wait_for_load_state("load")
+    images = page.eval_on_selector_all(
+        "img", "els => els.map(e => [e.getAttribute('src'), e.complete && e.naturalWidth])"
+    )
+    assert len(images) >= 10
+    assert all(w and w > 0 for _, w in images), images
+    assert not [u for u in errors if u.startswith("http")]  # nothing fetched from a network
+    page.close()
+
+
+def test_outputs_are_not_overwritten_without_force(demo):
+    out, _ = demo
+    with pytest.raises(BtfquiltError, match="exists"):
+        run_demo(out, SMALL)
+
+
+def test_a_patch_larger_than_the_sample_is_refused(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path), "--size", "16", "--patch", "32"]) == 2
+    assert "patch" in capsys.readouterr().err
