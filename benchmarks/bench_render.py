@@ -81,25 +81,37 @@ def frame_ms(r: Renderer, mesh: Any, camera: Camera, lights: list[PointLight], n
 
 
 def filtering_figure(ctx: Any, mat: RenderMaterial, path: Path) -> dict[str, float]:
+    """Nearest level 0, full filtering and a 6x6 supersampled reference, side by side; RMS
+    error (8-bit levels) over the plane's pixels."""
+    from PIL import ImageDraw
+
+    from btfquilt.render.reference import display
+
     recede = Camera((0.0, 0.35, 1.2), (0.0, 0.0, -3.0), fov_y=55, far=200)
     big = plane(size=40.0)
     light = PointLight((0.0, 3.0, -2.0), 60.0)
-    kw = {"uv_scale": 24, "output": "display", "exposure": 2.0}
-    w, h = 320, 200
-    with Renderer(mat, (w * 6, h * 6), ctx) as hi:
-        lin = hi.render(big, recede, [light], filter="bilinear", **{**kw, "output": "linear"})
-    from btfquilt.render.reference import display
-
-    ref_lin = lin[..., :3].reshape(h, 6, w, 6, 3).mean(axis=(1, 3))
-    ref = (display(ref_lin, 2.0, "aces") * 255 + 0.5).astype(np.uint8)
-    out, err = [], {}
+    kw: dict[str, Any] = {"uv_scale": 24, "exposure": 2.0, "tonemap": "aces"}
+    w, h, ss = 320, 200, 6
+    with Renderer(mat, (w * ss, h * ss), ctx) as hi:
+        lin = hi.render(big, recede, [light], filter="bilinear", output="linear", **kw)
+    lin = lin.reshape(h, ss, w, ss, 4).mean(axis=(1, 3))
+    covered = lin[..., 3] > 0.999
+    ref = np.round(display(lin[..., :3], kw["exposure"], "aces") * 255).astype(np.uint8)
+    panels, err = [], {}
     with Renderer(mat, (w, h), ctx) as lo:
         for f in ("nearest", "full"):
-            img = lo.render(big, recede, [light], filter=f, tonemap="aces", **kw)
-            out.append(img)
-            err[f] = float(np.sqrt(np.mean((img.astype(float) - ref) ** 2)))
-    sheet = np.concatenate([out[0], out[1], ref], axis=1)
-    Image.fromarray(sheet).save(path)
+            img = lo.render(big, recede, [light], filter=f, **kw)
+            panels.append(img)
+            d = img.astype(float)[covered] - ref[covered]
+            err[f] = float(np.sqrt(np.mean(d**2)))
+    ref[~covered] = panels[0][~covered]  # the same background
+    sheet = Image.fromarray(np.concatenate([*panels, ref], axis=1))
+    draw = ImageDraw.Draw(sheet)
+    for i, label in enumerate(
+        ("level 0, nearest (aliased)", "full: output-space bilinear + mips", "6x6 supersampled")
+    ):
+        draw.text((i * w + 6, 6), label, fill=(235, 235, 235))
+    sheet.save(path)
     return err
 
 

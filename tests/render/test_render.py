@@ -236,3 +236,23 @@ def test_golden_torus_knot(gl_ctx, materials, form, tmp_path_factory):
         Image.fromarray(want).save(out / "reference.png")
         Image.fromarray(np.clip(diff * 8, 0, 255).astype(np.uint8)).save(out / "difference.png")
         pytest.fail(f"torus knot ({form}) differs from {path}: see {out}")
+
+
+def test_a_view_stage_without_texel_stage_is_expanded_exactly(beetle16, rng, gl_ctx):
+    from btfquilt.compress import compress, preset
+
+    model = compress(
+        beetle16, preset("paper").with_(view_stage="pca", view_components=8), progress=False
+    )
+    mat = RenderMaterial.build(model)
+    assert not mat.pca
+    n = 500
+    rows, cols = rng.integers(0, 16, n), rng.integers(0, 16, n)
+    view, light = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    view[:, 2], light[:, 2] = np.abs(view[:, 2]) + 0.1, np.abs(light[:, 2]) + 0.1
+    got = reference.evaluate(mat, mat.sample_data[rows * 16 + cols], view, light)
+    want = model.evaluate(rows, cols, view, light)
+    rel = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want**2))
+    assert rel < TOL["float16"]["rtol"] * 5
+    with Renderer(mat, (32, 32), gl_ctx) as r:  # and it compiles and draws
+        assert r.render(plane(), CAMERA, [LIGHT], output="linear")[..., :3].max() > 0

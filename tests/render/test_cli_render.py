@@ -1,0 +1,66 @@
+"""`btfquilt render`: stills, turntables, and clear errors for bad arguments."""
+
+from __future__ import annotations
+
+import json
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from PIL import Image
+
+from btfquilt.cli import main
+from btfquilt.compress.bundle import save_bundle
+
+
+@pytest.fixture(scope="module")
+def bundle(models, tmp_path_factory):
+    return save_bundle(models["balanced"], tmp_path_factory.mktemp("b") / "beetle.btfc")
+
+
+@pytest.fixture(scope="module")
+def qmap_file(qmap, tmp_path_factory):
+    return qmap.save(tmp_path_factory.mktemp("q") / "beetle.qmap.npz")
+
+
+def test_render_writes_the_image_and_a_turntable(bundle, qmap_file, tmp_path, capsys):
+    png, mp4 = tmp_path / "knot.png", tmp_path / "knot.mp4"
+    args = ["render", str(bundle), "-o", str(png), "--qmap", str(qmap_file), "--size", "96x64"]
+    args += ["--light", "2,3,3:30", "--light=-2,1,2:5:1,0.5,0.2", "--camera", "orbit:30,25,4"]
+    assert main([*args, "--turntable", str(mp4), "--frames", "3", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    img = np.asarray(Image.open(png))
+    assert img.shape == (64, 96, 3) and img.std() > 5  # the knot on the background
+    assert report["material"]["output"] == [32, 32]
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(mp4))
+    assert frames == 3
+
+
+def test_render_refuses_to_overwrite_without_force(bundle, tmp_path, capsys):
+    png = tmp_path / "a.png"
+    png.write_bytes(b"keep")
+    assert main(["render", str(bundle), "-o", str(png), "--size", "32x32"]) == 2
+    assert "exists" in capsys.readouterr().err and png.read_bytes() == b"keep"
+    assert main(["render", str(bundle), "-o", str(png), "--size", "32x32", "--force"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "field"),
+    [
+        (["--light", "1,2"], "light"),
+        (["--light", "1,2,3:-1"], "light"),
+        (["--camera", "orbit:0,95,3"], "camera"),
+        (["--mesh", "no-such-mesh.obj"], "no-such-mesh.obj"),
+        (["--light", "0,2,0"] * 5, "point lights"),
+    ],
+)
+def test_bad_arguments_get_one_clear_line(bundle, tmp_path, capsys, extra, field):
+    out = tmp_path / "x.png"
+    assert main(["render", str(bundle), "-o", str(out), "--size", "32x32", *extra]) == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err and not out.exists()
+
+
+def test_a_missing_bundle_is_named(tmp_path, capsys):
+    assert main(["render", str(tmp_path / "none.btfc"), "-o", str(tmp_path / "x.png")]) == 2
+    assert "none.btfc" in capsys.readouterr().err
