@@ -31,9 +31,9 @@ def test_every_stage_runs_and_reports_what_it_made(demo):
     assert json.loads((out / "metrics.json").read_text())["metrics"]["synthesis"]
 
 
-def test_the_report_shows_every_figure_in_a_browser_without_network(demo, chromium):
+def test_the_report_shows_every_figure_in_a_browser_without_network(demo, browser):
     out, _ = demo
-    page = chromium.new_page()
+    page = browser.new_page()
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("requestfailed", lambda r: errors.append(r.url))

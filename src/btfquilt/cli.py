@@ -598,6 +598,41 @@ def _compress(a: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+def _add_view(sub: Any) -> None:
+    p = sub.add_parser(
+        "view", help="look at a material in the browser (WebGL2, a local server on 127.0.0.1)"
+    )
+    p.add_argument("bundle", help="a compressed material bundle, NAME.btfc")
+    p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
+    p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
+    p.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
+    p.add_argument("--no-browser", action="store_true", help="print the URL, open no browser")
+    p.set_defaults(run=_view)
+
+
+def _view(a: argparse.Namespace) -> dict[str, Any]:
+    from .viewer.commands import run_view
+
+    return run_view(a.bundle, qmap=a.qmap, mesh=a.mesh, port=a.port, open_browser=not a.no_browser)
+
+
+def _add_export(sub: Any) -> None:
+    p = sub.add_parser("export", help="write the browser viewer of a material as a static folder")
+    p.add_argument("bundle", help="a compressed material bundle, NAME.btfc")
+    p.add_argument("--html", required=True, metavar="DIR", help="the output folder")
+    p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
+    p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(run=_export)
+
+
+def _export(a: argparse.Namespace) -> dict[str, Any]:
+    from .viewer.commands import run_export
+
+    return run_export(a.html, a.bundle, qmap=a.qmap, mesh=a.mesh, force=a.force)
+
+
 def _print(result: dict[str, Any], as_json: bool) -> None:
     if as_json:
         print(json.dumps(result))
@@ -630,6 +665,8 @@ def parser() -> argparse.ArgumentParser:
         _add_demo,
         _add_compress,
         _add_evaluate_compression,
+        _add_view,
+        _add_export,
         _add_render,
     ):
         add(sub)

@@ -1,0 +1,176 @@
+"""Benchmark of the browser viewer (issue: interactive browser viewer).
+
+Targets on the 2-core build machine (no GPU: Chromium's WebGL2 on ANGLE over Mesa llvmpipe):
+- page load to first frame for the demo material (64x64 beetle, ``balanced``, a 256x256
+  Quilting Map): at most 2 s;
+- frames per second at 1280x720, reported (median of repeated frames, each synchronized by a
+  1-pixel ``readPixels`` inside the timed region), beside the headless desktop renderer's time
+  for the same frame.
+
+The material is sampled, compressed and synthesized once, in a temporary folder; the viewer's
+own server serves it; Chromium is Debian's (``--chromium``). Prints a table, then one JSON line.
+
+    python benchmarks/bench_viewer.py [--frames 20] [--loads 3] [--gl angle|swiftshader]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from btfquilt.compress import compress, preset, save_bundle
+from btfquilt.directions import ubo2003
+from btfquilt.render.camera import Camera, PointLight
+from btfquilt.render.material import RenderMaterial
+from btfquilt.render.mesh import builtin
+from btfquilt.render.renderer import Renderer
+from btfquilt.sample import sample_material
+from btfquilt.synth.material import synthesize
+from btfquilt.viewer.server import ViewerServer
+from btfquilt.viewer.site import load_inputs, write_package_of
+
+SIZE = (1280, 720)
+FLAGS = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync"]  # fmt: skip
+GL = {
+    "angle": ["--use-gl=angle", "--use-angle=gl-egl", "--ignore-gpu-blocklist"],
+    "swiftshader": ["--disable-gpu", "--enable-unsafe-swiftshader"],
+}
+LIGHT = PointLight((0.5, 1.5, 0.8), 3.0)
+SCENES = {
+    "plane, default view": ("plane", Camera.orbit(20, 50, 2.6), 2.0),
+    "plane filling the frame": ("plane", Camera((0.0, 0.75, 0.01), (0.0, 0.0, 0.0)), 2.0),
+    "torus knot": ("torus-knot", Camera.orbit(30, 25, 4.0), 1.0),
+}
+
+
+def demo_material(tmp: Path, size: int) -> tuple[Path, Path]:
+    bundle, qmap = tmp / "beetle.btfc", tmp / "beetle.qmap.npz"
+    if bundle.exists() and qmap.exists():  # kept from an earlier run (--keep)
+        return bundle, qmap
+    btf = sample_material("beetle", size, ubo2003(), out=tmp / "beetle.btf.zarr", progress=False)
+    model = compress(btf, preset("balanced"), progress=False)
+    bundle = save_bundle(model, tmp / "beetle.btfc")
+    qm, _ = synthesize(model, (256, 256), 32, 6, seed=0, progress=False)
+    return bundle, qm.save(tmp / "beetle.qmap.npz")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--frames", type=int, default=20, help="timed frames per scene")
+    p.add_argument("--loads", type=int, default=3, help="page loads timed")
+    p.add_argument("--size", type=int, default=64, help="texels per side of the material")
+    p.add_argument("--gl", choices=sorted(GL), default="angle")
+    p.add_argument("--chromium", default="/usr/bin/chromium")
+    p.add_argument("--keep", help="make the demo material in this folder once, reuse it later")
+    a = p.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    result: dict[str, Any] = {"benchmark": "viewer", "size": list(SIZE), "gl": a.gl}
+    with tempfile.TemporaryDirectory(dir=".") as tmpdir:
+        tmp = Path(tmpdir)
+        t = time.perf_counter()
+        keep = Path(a.keep) if a.keep else tmp
+        keep.mkdir(parents=True, exist_ok=True)
+        bundle, qmap = demo_material(keep, a.size)
+        print(f"demo material ({a.size}x{a.size} beetle, balanced, 256x256 map): "
+              f"{time.perf_counter() - t:.1f} s to make")  # fmt: skip
+        t = time.perf_counter()
+        inputs = load_inputs(bundle, qmap)
+        (tmp / "package").mkdir()
+        doc = write_package_of(tmp / "package", inputs)
+        result["package_s"] = round(time.perf_counter() - t, 3)
+        result["package_bytes"] = sum(f.stat().st_size for f in (tmp / "package").rglob("*.bin"))
+        result["gpu_bytes"] = doc["info"]["gpu_bytes_total"]
+        print(f"render package: {result['package_s']:.2f} s to build, "
+              f"{result['package_bytes'] / 2**20:.1f} MiB of textures and meshes")  # fmt: skip
+        with ViewerServer(tmp / "package").start() as server, sync_playwright() as pw:
+            browser = pw.chromium.launch(
+                executable_path=a.chromium, headless=True, args=FLAGS + GL[a.gl]
+            )
+            viewport = {"width": SIZE[0], "height": SIZE[1]}
+            loads, walls, stages = [], [], []
+            page = None
+            for _ in range(a.loads):
+                if page is not None:
+                    page.context.close()
+                page = browser.new_context(viewport=viewport, device_scale_factor=1).new_page()
+                t = time.perf_counter()
+                page.goto(server.url)
+                while not page.evaluate("window.btfquilt !== undefined"):
+                    time.sleep(0.01)
+                page.evaluate("window.btfquilt.ready")
+                walls.append(time.perf_counter() - t)
+                stats = page.evaluate("window.btfquilt.stats")
+                loads.append(stats["firstFrameMs"] / 1000)
+                stages.append(stats)
+            assert page is not None
+            gpu = page.evaluate("window.btfquilt.gpuInfo()")
+            result["renderer"] = gpu["renderer"]
+            result["load_to_first_frame_s"] = round(statistics.median(loads), 3)
+            result["load_to_ready_wall_s"] = round(statistics.median(walls), 3)
+            print(f"WebGL: {gpu['version']} on {gpu['renderer']}")
+            keys = ("materialJsonMs", "shadersMs", "texturesMs", "programMs", "uploadMs",
+                    "firstFrameMs")  # fmt: skip
+            result["load_stages_ms"] = {
+                k: round(statistics.median(st[k] for st in stages), 1) for k in keys
+            }
+            print("  stages, ms from navigation start: " + ", ".join(
+                f"{k[:-2]} {v:.0f}" for k, v in result["load_stages_ms"].items()))  # fmt: skip
+            print(
+                f"page load to first frame: {result['load_to_first_frame_s']:.2f} s (median of "
+                f"{a.loads}; navigation start to a finished frame; target <= 2 s)"
+            )
+            mat = RenderMaterial.build(inputs.model, inputs.qmap)
+            rows = []
+            with Renderer(mat, SIZE) as desktop:
+                for name, (mesh, cam, uv) in SCENES.items() if a.frames > 0 else ():
+                    page.evaluate(
+                        "s => window.btfquilt.setState(s)",
+                        {"mesh": mesh, "panel": False, "uvScale": uv, "filter": "full",
+                         "camera": {"eye": list(cam.eye), "target": list(cam.target),
+                                    "fov": cam.fov_y},
+                         "lights": [{"position": list(LIGHT.position),
+                                     "intensity": LIGHT.intensity}]},
+                    )  # fmt: skip
+                    page.evaluate("n => window.btfquilt.timeFrames(n)", 3)  # warm-up
+                    ms = statistics.median(
+                        page.evaluate("n => window.btfquilt.timeFrames(n)", a.frames)
+                    )
+                    # What the page draws while the view moves (automatic resolution).
+                    auto = page.evaluate("window.btfquilt.getState().autoScale")
+                    moving = statistics.median(
+                        page.evaluate("a => window.btfquilt.timeFrames(...a)", [a.frames, auto])
+                    )
+                    m = builtin(mesh)
+                    times = []
+                    for i in range(max(3, a.frames // 4) + 1):
+                        t = time.perf_counter()
+                        desktop.draw(m, cam, [LIGHT], uv_scale=uv, filter="full")
+                        desktop.finish()
+                        if i:  # the first draw uploads the mesh
+                            times.append(time.perf_counter() - t)
+                    desk = statistics.median(times) * 1000
+                    rows.append({"scene": name, "browser_ms": round(ms, 2),
+                                 "browser_fps": round(1000 / ms, 2),
+                                 "desktop_ms": round(desk, 2), "moving_scale": auto,
+                                 "moving_fps": round(1000 / moving, 2)})  # fmt: skip
+            browser.close()
+        result["frames"] = rows
+        print(f"frames at {SIZE[0]}x{SIZE[1]}, filter full (median of {a.frames}):")
+        for r in rows:
+            print(
+                f"  {r['scene']:24s} browser {r['browser_ms']:7.1f} ms = {r['browser_fps']:5.1f} "
+                f"fps   desktop renderer {r['desktop_ms']:7.1f} ms   while moving "
+                f"{r['moving_fps']:5.1f} fps at {r['moving_scale']:.0%} per side"
+            )
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,46 @@
+"""``btfquilt export --html``: the viewer as a static folder that any web server can host."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from .._atomic import atomic_dir, check_output
+from .site import load_inputs, write_site
+
+__all__ = ["export_html"]
+
+
+def export_html(
+    out: str | os.PathLike[str],
+    bundle: str | os.PathLike[str],
+    *,
+    qmap: str | os.PathLike[str] | None = None,
+    mesh: str | os.PathLike[str] | None = None,
+    force: bool = False,
+) -> dict[str, Any]:
+    """Write the page, its modules, the shaders and the render package into the folder ``out``.
+
+    Atomic: the folder appears complete or not at all; an existing one is replaced only with
+    ``force``. See :func:`.site.load_inputs` for ``qmap`` and ``mesh``.
+
+    Returns
+    -------
+    dict
+        A summary: the folder, its files and bytes, the material and its Quilting Map.
+    """
+    out = check_output(out, force)
+    inputs = load_inputs(bundle, qmap, mesh)
+    with atomic_dir(out, force) as tmp:
+        doc = write_site(tmp, inputs)
+    files = [p for p in Path(out).rglob("*") if p.is_file()]
+    return {
+        "output": str(out),
+        "index": str(Path(out) / "index.html"),
+        "material": doc["info"]["name"],
+        "quilting_map": doc["info"]["quilting_map"],
+        "meshes": [m["name"] for m in doc["meshes"]],
+        "files": len(files),
+        "bytes": sum(p.stat().st_size for p in files),
+    }

@@ -1,0 +1,218 @@
+"""The render package: what the browser uploads, exactly the arrays the headless renderer uploads.
+
+A folder (format ``btfquilt-render-package``, version :data:`PACKAGE_VERSION`, see
+``docs/viewer.md``)::
+
+    material.json              defines, uniforms, textures, the raw-sample variant, info, meshes
+    u_NAME.bin                 one raw little-endian file per texture: levels[0] of
+                               RenderMaterial.textures[u_NAME] (C order, no header)
+    raw-u_NAME.bin             the textures that differ under the identity map (raw sample)
+    meshes/NAME.json           a mesh: counts, the vertex layout, bounds, its two files
+    meshes/NAME.vertices.bin   Mesh.interleaved(): float32, position | normal | tangent | uv
+    meshes/NAME.indices.bin    uint32 triangle indices
+
+Only level 0 of a texture is written: the renderer uploads ``levels[0]`` and lets GL build the
+mip chain (``generateMipmap``) for ``trilinear`` ones, and so does the page.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import BtfquiltError
+from ..render.glsl import WEBGL2, shader_names
+from ..render.material import MAX_LIGHTS, RenderMaterial, Texture
+from ..render.mesh import VERTEX_ATTRIBUTES, Mesh
+
+__all__ = [
+    "PACKAGE_FORMAT",
+    "PACKAGE_VERSION",
+    "TEXTURE_FORMATS",
+    "mesh_json",
+    "texture_bytes",
+    "write_mesh",
+    "write_package",
+]
+
+PACKAGE_FORMAT = "btfquilt-render-package"
+PACKAGE_VERSION = 1
+#: Per texture format: the little-endian dtype of its file and its channels.
+TEXTURE_FORMATS = {"rgba8": ("u1", 4), "rgba16f": ("<f2", 4), "rg16ui": ("<u2", 2),
+                   "rgba16ui": ("<u2", 4)}  # fmt: skip
+_SIZES = (3, 3, 4, 2)  # floats of each vertex attribute, in VERTEX_ATTRIBUTES order
+_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
+
+
+def texture_bytes(t: Texture) -> bytes:
+    """The file of ``t``: ``levels[0]`` as raw little-endian bytes, C order."""
+    if t.format not in TEXTURE_FORMATS:
+        raise BtfquiltError(f"unknown texture format {t.format!r}", field="format")
+    dtype, channels = TEXTURE_FORMATS[t.format]
+    a = np.asarray(t.levels[0])
+    if a.ndim != (4 if t.array else 3) or a.shape[-1] != channels:
+        raise BtfquiltError(
+            f"shape {a.shape} does not fit a{'n array' if t.array else ''} {t.format} texture",
+            field="texture",
+        )
+    if np.dtype(dtype).kind != a.dtype.kind or np.dtype(dtype).itemsize != a.dtype.itemsize:
+        raise BtfquiltError(f"dtype {a.dtype} does not fit {t.format}", field="texture")
+    return np.ascontiguousarray(a, dtype=dtype).tobytes()
+
+
+def _texture_spec(t: Texture, file: str, data: bytes) -> dict[str, Any]:
+    return {
+        "file": file,
+        "format": t.format,
+        "array": t.array,
+        "shape": [int(s) for s in t.levels[0].shape],
+        "filter": t.filter,
+        "wrap": t.wrap,
+        "byte_length": len(data),
+    }
+
+
+def _uniform(a: NDArray[np.float32]) -> dict[str, Any]:
+    a = np.asarray(a, dtype=np.float32)
+    return {"shape": list(a.shape), "data": [float(x) for x in a.reshape(-1)]}
+
+
+def mesh_json(name: str, mesh: Mesh) -> dict[str, Any]:
+    """The description of ``mesh`` (file names relative to the JSON's folder)."""
+    lo, hi = mesh.bounds()
+    offset, attrs = 0, {}
+    for attr, size in zip(VERTEX_ATTRIBUTES, _SIZES, strict=True):
+        attrs[attr] = {"size": size, "offset": offset}
+        offset += 4 * size
+    return {
+        "name": name,
+        "label": mesh.name,
+        "vertex_count": mesh.n_vertices,
+        "index_count": 3 * mesh.n_triangles,
+        "stride": offset,
+        "attributes": attrs,
+        "vertices": f"{name}.vertices.bin",
+        "indices": f"{name}.indices.bin",
+        "bounds": [[float(x) for x in lo], [float(x) for x in hi]],
+    }
+
+
+def write_mesh(folder: Path, name: str, mesh: Mesh) -> dict[str, Any]:
+    """Write ``NAME.json``, ``NAME.vertices.bin`` and ``NAME.indices.bin`` into ``folder``."""
+    if not _NAME.match(name):
+        raise BtfquiltError(f"expected a lower-case file name, got {name!r}", field="mesh")
+    spec = mesh_json(name, mesh)
+    (folder / spec["vertices"]).write_bytes(mesh.interleaved().astype("<f4").tobytes())
+    (folder / spec["indices"]).write_bytes(
+        np.ascontiguousarray(mesh.indices, dtype="<u4").tobytes()
+    )
+    (folder / f"{name}.json").write_text(json.dumps(spec, indent=1))
+    return spec
+
+
+def _same(a: Texture, b: Texture) -> bool:
+    return (a.format, a.array, a.filter, a.wrap) == (b.format, b.array, b.filter, b.wrap) and (
+        a.levels[0].shape == b.levels[0].shape and np.array_equal(a.levels[0], b.levels[0])
+    )
+
+
+def write_package(
+    out: str | Path,
+    material: RenderMaterial,
+    meshes: Mapping[str, Mesh],
+    *,
+    raw: RenderMaterial | None = None,
+    initial_mesh: str | None = None,
+    info: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Write the render package of ``material`` into the (existing, empty) folder ``out``.
+
+    Parameters
+    ----------
+    material : RenderMaterial
+        The material with its Quilting Map (``RenderMaterial.build(model, qmap)``).
+    meshes : mapping
+        File name (lower case, e.g. ``plane``) to mesh; the page offers them in this order.
+    raw : RenderMaterial, optional
+        The same model on the identity map (the raw sample, tiled): its textures and uniforms
+        that differ are written as the ``raw`` variant.
+    initial_mesh : str, optional
+        The mesh shown first (default: the first).
+    info : mapping, optional
+        More entries for ``info`` (JSON-serializable): the manifest's metrics and so on.
+
+    Returns
+    -------
+    dict
+        The content of ``material.json``.
+    """
+    out = Path(out)
+    if not meshes:
+        raise BtfquiltError("expected at least one mesh", field="meshes")
+    initial = initial_mesh if initial_mesh is not None else next(iter(meshes))
+    if initial not in meshes:
+        raise BtfquiltError(f"{initial!r} is not one of {list(meshes)}", field="mesh")
+    textures: dict[str, Any] = {}
+    for name, t in material.textures.items():
+        data = texture_bytes(t)
+        (out / f"{name}.bin").write_bytes(data)
+        textures[name] = _texture_spec(t, f"{name}.bin", data)
+    variants: dict[str, Any] = {}
+    if raw is not None:
+        if raw.defines != material.defines or set(raw.textures) != set(material.textures):
+            raise BtfquiltError("the raw material is not the same model", field="raw")
+        vt: dict[str, Any] = {}
+        for name, t in raw.textures.items():
+            if not _same(t, material.textures[name]):
+                data = texture_bytes(t)
+                (out / f"raw-{name}.bin").write_bytes(data)
+                vt[name] = _texture_spec(t, f"raw-{name}.bin", data)
+        vu = {
+            k: _uniform(v)
+            for k, v in raw.uniforms.items()
+            if not np.array_equal(v, material.uniforms[k])
+        }
+        (hq, wq), (hr, wr) = material.qmap.size, raw.qmap.size
+        variants["raw"] = {
+            "textures": vt,
+            "uniforms": vu,
+            # The UV scale that keeps texels the size they have on the Quilting Map.
+            "uv_scale": [wq / wr, hq / hr],
+            "info": {"output": list(raw.qmap.size), "gpu_bytes_total": raw.info["gpu_bytes_total"]},
+        }
+    mesh_dir = out / "meshes"
+    mesh_dir.mkdir(exist_ok=True)
+    mesh_list = []
+    for name, mesh in meshes.items():
+        spec = write_mesh(mesh_dir, name, mesh)
+        mesh_list.append({"name": name, "label": spec["label"], "file": f"meshes/{name}.json"})
+    doc = {
+        "format": PACKAGE_FORMAT,
+        "version": PACKAGE_VERSION,
+        "glsl": {
+            "prelude": WEBGL2,
+            "vertex": "btf.vert",
+            "fragment": "btf.frag",
+            "files": shader_names(),  # fetched at once; includes resolved on the page
+        },
+        "max_lights": MAX_LIGHTS,
+        "defines": dict(material.defines),
+        "uniforms": {k: _uniform(v) for k, v in material.uniforms.items()},
+        "textures": textures,
+        "variants": variants,
+        "meshes": mesh_list,
+        "initial_mesh": initial,
+        "info": {**material.info, **(info or {})},
+    }
+    try:
+        text = json.dumps(doc, indent=1, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise BtfquiltError(f"material.json is not JSON-serializable ({e})", path=out) from None
+    (out / "material.json").write_text(text)
+    return doc
