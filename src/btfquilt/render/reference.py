@@ -10,6 +10,7 @@ tangent-space view and light vectors.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -117,19 +118,23 @@ class Taps:
         return out
 
 
+def _lerp2(at: Any, x0: NDArray[np.intp], y0: NDArray[np.intp], fx: F32, fy: F32) -> F32:
+    """Bilinear blend of ``at(row, col)`` around (x0, y0) with fractions (fx, fy)."""
+    return (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * (
+        (1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)
+    )
+
+
 def _bilinear_repeat(level: F32, uv: F32) -> F32:
     """GL LINEAR with REPEAT on (layers, h, w, 4) at uv (n, 2): (n, layers*4)."""
     _, h, w, _ = level.shape
     x, y = uv[:, 0] * w - 0.5, uv[:, 1] * h - 0.5
     x0, y0 = np.floor(x).astype(np.intp), np.floor(y).astype(np.intp)
-    fx, fy = (x - x0)[:, None, None], (y - y0)[:, None, None]
 
     def at(yy: NDArray[np.intp], xx: NDArray[np.intp]) -> F32:
         return level[:, np.mod(yy, h), np.mod(xx, w)].transpose(1, 0, 2)  # (n, layers, 4)
 
-    v = (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * (
-        (1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)
-    )
+    v = _lerp2(at, x0, y0, (x - x0)[:, None, None], (y - y0)[:, None, None])
     return v.reshape(len(uv), -1)
 
 
@@ -148,24 +153,18 @@ def _trilinear(levels: list[F32], uv: F32, lod: F32) -> F32:
     return out
 
 
-def _light_table(mat: RenderMaterial, views: NDArray[np.intp], light: NDArray[np.float64]) -> F32:
-    """Bilinear light-table values (n, 3, channels) of view samples ``views`` (n,)."""
-    table = mat.table_values()  # (V, 3, res, res, ch)
+def _light_table(table: F32, views: NDArray[np.intp], light: NDArray[np.float64]) -> F32:
+    """Bilinear values (n, 3, channels) of the light table (V, 3, res, res, channels) of view
+    samples ``views`` (n,), clamped to the cell centres as in each tile of the texture."""
     res = table.shape[2]
     q = np.clip(hemisphere_to_square(light) * res, 0.5, res - 0.5) - 0.5
     i0 = np.minimum(np.floor(q).astype(np.intp), res - 2)
     f = (q - i0).astype(np.float32)
-    x0, y0 = i0[:, 0], i0[:, 1]
-    fx, fy = f[:, :1, None], f[:, 1:, None]
-    t = table[views]  # (n, 3, res, res, ch)
-    n = np.arange(len(views))
 
     def at(yy: NDArray[np.intp], xx: NDArray[np.intp]) -> F32:
-        return t[n, :, yy, xx]
+        return table[views, :, yy, xx]
 
-    return (1 - fy) * ((1 - fx) * at(y0, x0) + fx * at(y0, x0 + 1)) + fy * (
-        (1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)
-    )
+    return _lerp2(at, i0[:, 0], i0[:, 1], f[:, :1, None], f[:, 1:, None])
 
 
 def _decode_transfer(mat: RenderMaterial, e: F32) -> F32:
@@ -181,8 +180,9 @@ def evaluate(mat: RenderMaterial, data: F32, view: ArrayLike, light: ArrayLike) 
     ld = _unit(light).reshape(-1, 3)
     e = np.zeros((len(vi), 3), np.float32)
     if mat.pca:
+        table = mat.table_values()
         for i in range(3):
-            d = _light_table(mat, vi[:, i], ld)  # (n, 3, ch)
+            d = _light_table(table, vi[:, i], ld)  # (n, 3, ch)
             e += vw[:, i : i + 1] * np.einsum("nch,nh->nc", d, data)
     else:
         g = mat.defines["VIEW_LAYERS"]
