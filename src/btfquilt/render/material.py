@@ -168,7 +168,7 @@ class RenderMaterial:
         uniforms = {"u_view_dirs": np.vstack([model.views.vectors, ghost]).astype(np.float32)}
         textures = {
             "u_view_faces": Texture([view_faces(model.views)], "rgba16ui", False),
-            "u_qmap": Texture([np.ascontiguousarray(qmap.indices)], "rg16ui", False),
+            "u_qmap": Texture([np.ascontiguousarray(qmap.indices)], "rg16ui", False, wrap="repeat"),
         }
         if model.components is not None:
             sample, sample_data = cls._pca(model, light_table_res, defines, uniforms, textures)

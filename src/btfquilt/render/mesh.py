@@ -458,10 +458,13 @@ def torus_knot(
     q: int = 3,
     radius: float = 1.0,
     tube: float = 0.3,
-    segments: int = 512,
-    sides: int = 48,
+    segments: int = 192,
+    sides: int = 24,
 ) -> Mesh:
     """A tube around a (p, q) torus knot, as three.js's ``TorusKnotGeometry``.
+
+    The default 9216 triangles are smooth-shaded at 1080p and keep triangles of several pixels
+    at 512x512: a software rasterizer pays per triangle and per partly covered 2x2 quad.
 
     The knot's centre line, for s in [0, 2 pi p], is
     ``radius * ((2 + cos(q s / p)) cos(s) / 2, (2 + cos(q s / p)) sin(s) / 2, sin(q s / p) / 2)``

@@ -47,8 +47,8 @@ void main()
     vec3 e[MAX_LIGHTS];
     btf_eval(v_view_ts, lights, n, e);
     vec3 radiance = vec3(0.0);
-    for (int l = 0; l < n; ++l) {
-        if (lights[l].z <= 0.0) continue;   // the light is below the surface
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
+        if (l >= n || lights[l].z <= 0.0) continue;   // unused, or below the surface
         radiance += u_light_color[l] * e[l] / dot(v_light_ts[l], v_light_ts[l]);
     }
     if (u_output == 1) { frag_color = vec4(radiance, 1.0); return; }

@@ -44,7 +44,9 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
         if (g_level0 < 1.0) c[g] += (1.0 - g_level0) * mip_layer(g);
     }
     float res = float(LIGHT_TABLE_RES);
-    for (int l = 0; l < n; ++l) {
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
+        out_e[l] = vec3(0.0);
+        if (l >= n) continue;
         vec2 q = clamp(hemisphere_to_square(lights[l]) * res, 0.5, res - 0.5);
         vec3 e = vec3(0.0);
         for (int i = 0; i < 3; ++i) {
@@ -74,7 +76,8 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
     view_weights(view, vi, vw);
     // Per light and layer, the basis value of each of the layer's 4 channels (k = channel / 3).
     vec4 y4[MAX_LIGHTS * VIEW_LAYERS];
-    for (int l = 0; l < n; ++l) {
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
+        if (l >= n) continue;
         float y[BASIS_COUNT];
         basis_eval(lights[l], y);
         for (int g = 0; g < VIEW_LAYERS; ++g) {
@@ -93,10 +96,11 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
             if (g_level0 > 0.0) x += g_level0 * level0_layer(layer);
             if (g_level0 < 1.0) x += (1.0 - g_level0) * mip_layer(layer);
             x *= vw[i];
-            for (int l = 0; l < n; ++l) acc[3 * l + g % 3] += x * y4[l * VIEW_LAYERS + g];
+            for (int l = 0; l < MAX_LIGHTS; ++l)
+                if (l < n) acc[3 * l + g % 3] += x * y4[l * VIEW_LAYERS + g];
         }
     }
-    for (int l = 0; l < n; ++l) {
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
         vec4 a0 = acc[3 * l], a1 = acc[3 * l + 1], a2 = acc[3 * l + 2];
         vec3 e = vec3(a0.x + a0.w + a1.z + a2.y, a0.y + a1.x + a1.w + a2.z, a0.z + a1.y + a2.x + a2.w);
         out_e[l] = decode_transfer(e);

@@ -14,21 +14,18 @@ uniform sampler2DArray u_mips;        // the synthesized texture's layers at coa
 uniform float u_mip_first;            // output level held by u_mips' level 0 (>= 1)
 uniform int u_filter;                 // 0 nearest, 1 bilinear, 2 bilinear + mips
 
+// Fixed-size arrays and loops everywhere: constant indices after unrolling keep them in
+// registers (dynamic indexing costs a gather per lane on software rasterizers).
 ivec2 g_tap[4];       // sample texel (col, row) of each tap
 float g_tap_w[4];
-int g_taps;
 float g_level0;       // weight of level 0 against the mips
 vec3 g_mip_coord;
 float g_mip_lod;
 
-ivec2 wrap_texel(ivec2 p, ivec2 size)
-{
-    return ((p % size) + size) % size;
-}
-
+// The map repeats (REPEAT, NEAREST): the sampler wraps, no integer division per lane.
 ivec2 sample_texel(ivec2 out_texel, ivec2 size)
 {
-    uvec2 rc = texelFetch(u_qmap, wrap_texel(out_texel, size), 0).xy;
+    uvec2 rc = textureLod(u_qmap, (vec2(out_texel) + 0.5) / vec2(size), 0.0).xy;
     return ivec2(int(rc.y), int(rc.x));
 }
 
@@ -42,16 +39,13 @@ void setup_taps(vec2 st)
     if (u_filter == 2 && lod > 0.0) g_level0 = clamp(1.0 - lod / u_mip_first, 0.0, 1.0);
     g_mip_coord = vec3(st / vec2(size), 0.0);
     g_mip_lod = max(lod - u_mip_first, 0.0);
-    if (u_filter == 0) {
-        g_taps = 1;
-        g_tap[0] = sample_texel(ivec2(floor(st)), size);
-        g_tap_w[0] = 1.0;
-        return;
-    }
     vec2 p = st - 0.5;
     ivec2 i = ivec2(floor(p));
     vec2 f = p - floor(p);
-    g_taps = 4;
+    if (u_filter == 0) {   // nearest: the texel under the point (weights 1, 0, 0, 0)
+        i = ivec2(floor(st));
+        f = vec2(0.0);
+    }
     g_tap[0] = sample_texel(i, size);
     g_tap[1] = sample_texel(i + ivec2(1, 0), size);
     g_tap[2] = sample_texel(i + ivec2(0, 1), size);
@@ -66,7 +60,7 @@ void setup_taps(vec2 st)
 vec4 level0_layer(int layer)
 {
     vec4 v = vec4(0.0);
-    for (int t = 0; t < g_taps; ++t)
+    for (int t = 0; t < 4; ++t)
         v += g_tap_w[t] * texelFetch(u_texels, ivec3(g_tap[t], layer), 0);
     return v;
 }
