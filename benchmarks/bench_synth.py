@@ -6,7 +6,8 @@ Targets on the 2-core build machine:
 - image mode, a 128x128 grey texture to 256x256 with 32x32 blocks: at most 0.1 s;
 - a 256x256 sample to 4096x4096 with 64x64 patches: at most 30 s, growing about linearly with
   the output area (1024, 2048, 4096);
-- seam ratio at most 1.5 on the built-in materials with default parameters, below random tiling.
+- seam ratio at most 1.5 on the built-in materials with default parameters, below random tiling
+  (shown beside the paper's method: the old defaults).
 
 Materials are sampled and compressed (preset ``paper``) once, in a temporary folder. Times are
 medians of repeated runs after a warm-up. Prints a table, then one JSON line.
@@ -50,6 +51,11 @@ def material(name: str, size: int, tmp: Path) -> CompressedBTF:
     return compress(btf, preset("paper"), progress=False)
 
 
+#: The paper's method, as the defaults were before the seam rule: equation (1) features, the
+#: overlap the old benchmark used, acceptance within p (equation 2), the overlap-error cut.
+PAPER = dict(features="paper", overlap=6, rule="paper", cut_cost="overlap", cut_jump=1)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
@@ -60,40 +66,50 @@ def main() -> None:
         tmp = Path(tmpdir)
         beetle = material("beetle", 64, tmp)
         result["paper_experiment_s"] = median_time(
-            lambda: synthesize(beetle, (256, 256), 32, 6, seed=0, progress=False), a.repeat
+            lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False), a.repeat
+        )
+        result["paper_experiment_paper_method_s"] = median_time(
+            lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False, **PAPER), a.repeat
         )
         print(
-            f"paper experiment (beetle 64 -> 256, patch 32, features included): "
-            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s)"
+            f"paper experiment (beetle 64 -> 256, patch 32, defaults, features included): "
+            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s); the paper's method "
+            f"{result['paper_experiment_paper_method_s']:.3f} s"
         )
 
         grey = make_material("pebbles", 128).albedo.mean(axis=-1, keepdims=True).astype(np.float32)
         result["image_mode_s"] = median_time(
+            lambda: quilt(grey, (256, 256), 32, seed=0, progress=False), a.repeat
+        )
+        result["image_mode_overlap6_s"] = median_time(
             lambda: quilt(grey, (256, 256), 32, 6, seed=0, progress=False), a.repeat
         )
         print(
-            f"image mode (grey 128 -> 256, blocks 32): {result['image_mode_s']:.3f} s "
-            "(target <= 0.1 s)"
+            f"image mode (grey 128 -> 256, blocks 32, defaults): {result['image_mode_s']:.3f} s "
+            f"(target <= 0.1 s); with overlap 6 as before {result['image_mode_overlap6_s']:.3f} s"
         )
 
         rows = []
         for name in MATERIALS:
             m = beetle if name == "beetle" else material(name, 64, tmp)
-            qm, _ = synthesize(m, (256, 256), 32, 6, seed=0, progress=False)
-            rnd = random_tiling(m.size, (256, 256), 32, 6, seed=0)
+            qm, _ = synthesize(m, (256, 256), 32, seed=0, progress=False)
+            old, _ = synthesize(m, (256, 256), 32, seed=0, progress=False, **PAPER)
+            rnd = random_tiling(m.size, (256, 256), 32, qm.meta["overlap"], seed=0)
             rows.append(
                 {
                     "material": name,
                     "seam_ratio": round(btf_seam_ratio(m, qm), 3),
+                    "seam_ratio_paper_method": round(btf_seam_ratio(m, old), 3),
                     "seam_ratio_random": round(btf_seam_ratio(m, rnd), 3),
                 }
             )
         result["seam_ratios"] = rows
-        print("seam ratio, 64 -> 256, patch 32, overlap 6, p 0.1 (target <= 1.5):")
+        print("seam ratio, 64 -> 256, patch 32, seed 0 (target <= 1.5 with the defaults):")
+        print("  material  defaults  paper's method  random tiling")
         for r in rows:
             print(
-                f"  {r['material']:8s} quilted {r['seam_ratio']:.3f}   "
-                f"random tiling {r['seam_ratio_random']:.3f}"
+                f"  {r['material']:8s}  {r['seam_ratio']:8.3f}"
+                f"  {r['seam_ratio_paper_method']:14.3f}  {r['seam_ratio_random']:13.3f}"
             )
 
         if not a.quick:

@@ -12,8 +12,11 @@ from btfquilt.cli import main
 from btfquilt.errors import BtfquiltError
 from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
+from btfquilt.synth._blas import _openblas, one_blas_thread
+from btfquilt.synth.cut import seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
 from btfquilt.synth.quilt import random_tiling
+from btfquilt.synth.search import _pieces
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +36,42 @@ def brute_force(sample, template, mask, patch, wrap):
         d = sample[np.ix_(rows, cols)].astype(np.float64) - template
         out[y, x] = np.sum(d**2 * mask[..., None])
     return out
+
+
+def test_fast_search_equals_brute_force_for_any_mask(rng):
+    # Any shape of overlap, sample and patch: split into strips or not, blocked or not.
+    for trial in range(24):
+        h, w = rng.integers(8, 26, 2)
+        c, patch, wrap = int(rng.integers(1, 5)), int(rng.integers(2, min(h, w) + 1)), trial % 2
+        sample = rng.random((h, w, c), dtype=np.float32)
+        mask = (
+            rng.random((patch, patch)) < 0.3 if trial % 3 == 0 else np.zeros((patch, patch), bool)
+        )
+        if trial % 3:
+            a, b, lw, rw = rng.integers(0, max(1, patch // 2), 4)
+            mask[:a], mask[patch - b :], mask[:, :lw], mask[:, patch - rw :] = (
+                True,
+                True,
+                True,
+                True,
+            )
+            mask[rng.integers(1, patch + 1) :] = False
+        template = rng.random((patch, patch, c))
+        fast = PatchSearch(sample, patch, wrap=bool(wrap)).costs(template, mask)
+        slow = brute_force(sample, template, mask, patch, bool(wrap))
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * max(slow.max(), 1e-6))
+
+
+def test_overlap_splits_into_disjoint_strips_that_hold_it(rng):
+    mask = np.zeros((64, 64), dtype=bool)
+    mask[:, :8] = mask[:8] = True
+    assert sorted(_pieces(mask)) == [(0, 0, 8, 64), (8, 0, 56, 8)]
+    for _ in range(20):
+        mask = rng.random((12, 12)) < rng.random()
+        covered = np.zeros(mask.shape, dtype=int)
+        for y, x, h, w in _pieces(mask):
+            covered[y : y + h, x : x + w] += 1
+        assert covered.max() <= 1 and np.all(covered[mask] == 1)
 
 
 @pytest.mark.parametrize("wrap", [False, True])
@@ -71,6 +110,57 @@ def test_vertical_cut_is_the_cheapest_connected_path(rng):
     np.testing.assert_allclose(
         err[np.arange(5), path].sum(), err[np.arange(5), best].sum(), **TOL["float64"]
     )
+
+
+def composite_seam_cost(old, ok, new, mask):
+    """What the seam ratio's numerator counts for a cut: the squared difference over every pair
+    of neighbours, one placed (old) and one from the new patch."""
+    who = np.where(ok, 1, 0)
+    who[1:-1, 1:-1][mask] = 2
+    values = old.astype(np.float64).copy()
+    values[1:-1, 1:-1][mask] = new[mask]
+    total = 0.0
+    for axis in (0, 1):
+        a = [slice(None)] * 2
+        b = [slice(None)] * 2
+        a[axis], b[axis] = slice(None, -1), slice(1, None)
+        pair = (who[tuple(a)] * who[tuple(b)]) == 2  # one old (1), one new (2)
+        d = values[tuple(a)] - values[tuple(b)]
+        total += float(np.sum(np.sum(d**2, axis=-1)[pair]))
+    return total
+
+
+@pytest.mark.parametrize("jump", [0, 1, 2])
+@pytest.mark.parametrize("side", ["left", "right", "top", "bottom"])
+def test_seam_cut_is_the_cheapest_boundary_by_its_pairs(rng, side, jump):
+    ph, pw, c = 4, 5, 2
+    n, m = (ph, pw) if side in ("left", "right") else (pw, ph)
+    for _ in range(4):
+        width = int(rng.integers(1, m + 1))
+        old = rng.random((ph + 2, pw + 2, c)).astype(np.float32)
+        new = rng.random((ph, pw, c)).astype(np.float32)
+        ok = np.zeros((ph + 2, pw + 2), dtype=bool)  # the strip and the texels before it
+        if side == "left":
+            ok[1:-1, : width + 1] = True
+        elif side == "right":
+            ok[1:-1, pw + 1 - width :] = True
+        elif side == "top":
+            ok[: width + 1, 1:-1] = True
+        else:
+            ok[ph + 1 - width :, 1:-1] = True
+        mask = seam_cut_mask(old, ok, new, jump=jump, **{side: width})
+        cost = seam_costs(old, ok, new, np.array([[0, 0]]), jump=jump, **{side: width})[0]
+        assert composite_seam_cost(old, ok, new, mask) == pytest.approx(cost, abs=1e-4)
+        best = np.inf
+        for bs in itertools.product(range(width + 1), repeat=n):
+            if jump and np.any(np.abs(np.diff(bs)) > jump):
+                continue
+            strip = np.arange(m)[None, :] >= np.array(bs)[:, None]
+            shaped = {"left": strip, "right": strip[:, ::-1], "top": strip.T}.get(
+                side, strip.T[::-1]
+            )
+            best = min(best, composite_seam_cost(old, ok, new, shaped))
+        assert cost == pytest.approx(best, abs=1e-4)
 
 
 def test_cut_mask_keeps_the_old_output_only_inside_the_strips(rng):
@@ -132,18 +222,33 @@ def wrap_ratio(qm, values):
 
 
 def test_tileable_map_wraps_seamlessly(texture):
-    tiled = quilt(texture, (104, 104), 32, 6, seed=2, tileable=True, rule="efros-freeman")
+    paper = dict(overlap=6, rule="efros-freeman", cut_cost="overlap")  # the paper's method
+    tiled = quilt(texture, (104, 104), 32, seed=2, tileable=True, **paper)
     inside = seam_ratio(tiled, texture)
     assert wrap_ratio(tiled, texture) < 1.5 * inside
-    plain = quilt(texture, (104, 104), 32, 6, seed=2, rule="efros-freeman")
+    plain = quilt(texture, (104, 104), 32, seed=2, **paper)
     plain.meta["tileable"] = True  # count its wrap as if it were meant to tile
     assert wrap_ratio(plain, texture) > 1.5 * wrap_ratio(tiled, texture)
+    # The defaults: seams across the wrap within 1.5 of the material's own texel differences.
+    tiled = quilt(texture, (104, 104), 32, seed=2, tileable=True)
+    plain = quilt(texture, (104, 104), 32, seed=2)
+    plain.meta["tileable"] = True
+    assert wrap_ratio(tiled, texture) < 1.5
+    assert wrap_ratio(plain, texture) > 3 * wrap_ratio(tiled, texture)
+
+
+def test_seam_rule_with_one_candidate_places_the_best_match(texture):
+    best = quilt(texture, (80, 80), 32, 8, rule="paper", p=0.0, seed=4)
+    one = quilt(texture, (80, 80), 32, 8, rule="seam", candidates=1, seed=4)
+    assert one.indices.tobytes() == best.indices.tobytes()
+    more = quilt(texture, (80, 80), 32, 8, rule="seam", candidates=16, seed=4)
+    assert seam_ratio(more, texture) < seam_ratio(one, texture)
 
 
 def test_paper_rule_accepts_within_p_and_falls_back_to_the_best(texture):
-    strict = quilt(texture, (64, 64), 32, 6, p=0.0, seed=0)  # only perfect matches: the best
+    strict = quilt(texture, (64, 64), 32, 6, rule="paper", p=0.0, seed=0)  # perfect ones: the best
     assert strict.meta["rule"] == "paper"
-    loose = quilt(texture, (64, 64), 32, 6, p=10.0, seed=0)  # everything acceptable: random
+    loose = quilt(texture, (64, 64), 32, 6, rule="paper", p=10.0, seed=0)  # all acceptable
     assert strict.indices.tobytes() != loose.indices.tobytes()
 
 
@@ -203,6 +308,9 @@ def test_bad_map_files(tmp_path):
         (dict(size=(70000, 10)), "size"),
         (dict(rule="best"), "rule"),
         (dict(tileable=True, size=(30, 30)), "tileable"),
+        (dict(cut_cost="graph"), "cut_cost"),
+        (dict(candidates=0), "candidates"),
+        (dict(cut_jump=-1), "cut_jump"),
     ],
 )
 def test_bad_parameters_get_clear_errors(texture, kwargs, field):
@@ -245,3 +353,14 @@ def test_quilt_image_cli(tmp_path, capsys):
     assert code == 2 and "already exists" in capsys.readouterr().err
     code = main(["quilt-image", str(tmp_path / "missing.png"), "-o", str(tmp_path / "x.png")])
     assert code == 2 and "no such file" in capsys.readouterr().err
+
+
+def test_one_blas_thread_restores_the_thread_count():
+    found = _openblas()
+    before = found[1]() if found else None
+    with one_blas_thread():
+        if found:
+            assert found[1]() == 1
+        np.linalg.eigh(np.eye(50))
+    if found:
+        assert found[1]() == before

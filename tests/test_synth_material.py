@@ -1,14 +1,21 @@
-"""Synthesis of compressed BTFs: equation (1) features, the map, its seams, the preview."""
+"""Synthesis of compressed BTFs: equation (1) and metric features, the map, its seams, the
+preview, the map inside the material bundle."""
+
+import json
 
 import numpy as np
 import pytest
 from tolerances import HEMISPHERE_QUADRATURE
 
-from btfquilt.compress import compress, preset
+from btfquilt.cli import main
+from btfquilt.compress import compress, load_bundle, preset, save_bundle
 from btfquilt.compress.basis import BASES, Basis
+from btfquilt.compress.bundle import attach_quilting_map, load_quilting_map
 from btfquilt.directions import ubo2003, uniform_hemisphere
+from btfquilt.errors import BtfquiltError
 from btfquilt.sample import sample_material
-from btfquilt.synth.features import _low_pass, btf_features
+from btfquilt.synth import QuiltingMap
+from btfquilt.synth.features import _low_pass, btf_features, metric_features
 from btfquilt.synth.material import btf_seam_ratio, preview, synthesize
 from btfquilt.synth.quilt import random_tiling
 from btfquilt.synth.quilting_map import sample_hash
@@ -73,3 +80,111 @@ def test_preview_shows_three_rows_of_renders(model):
     assert img.shape[0] >= 3 * 64 and img.shape[1] >= 3 * 64
     assert np.any(np.all(img == [255, 40, 40], axis=-1))  # the seams are drawn
     assert img.std() > 10
+
+
+def test_metric_features_measure_what_the_seam_ratio_measures(model, rng):
+    f = metric_features(model, channels=24)
+    assert f.features.shape == (32, 32, 24) and 0.5 < f.kept_energy <= 1.0
+    # Squared distances between texels: those of the reconstructed view/light samples (before
+    # the clamp at zero), up to the discarded principal axes.
+    values = np.concatenate(
+        [model.reconstruct_view(v).transpose(1, 2, 0, 3).reshape(32 * 32, -1) for v in range(81)],
+        axis=1,
+    ).astype(np.float64)
+    a, b = rng.integers(0, 32 * 32, (2, 500))
+    truth = np.sum((values[a] - values[b]) ** 2, axis=1)
+    x = f.features.reshape(32 * 32, -1).astype(np.float64)
+    approx = np.sum((x[a] - x[b]) ** 2, axis=1)
+    assert np.corrcoef(truth, approx)[0, 1] > 0.98
+    assert np.all(approx <= truth * 1.05 + 1e-6)  # a projection only shortens distances
+    again = metric_features(model, channels=24)
+    assert again.features.tobytes() == f.features.tobytes()  # seeded: the same every run
+
+
+def test_paper_features_remain_available(model):
+    _, report = synthesize(model, (48, 48), patch=16, seed=0, features="paper")
+    assert report["features"]["kind"] == "paper" and report["features"]["views"] == 19
+    with pytest.raises(BtfquiltError, match="features"):
+        synthesize(model, (48, 48), patch=16, features="rgb")
+
+
+@pytest.fixture()
+def bundle(model, tmp_path):
+    return save_bundle(model, tmp_path / "pebbles.btfc")
+
+
+def test_quilting_map_round_trips_through_the_bundle(model, bundle):
+    assert load_quilting_map(bundle) is None
+    qm, _ = synthesize(model, (40, 56), patch=16, seed=3)
+    file = attach_quilting_map(bundle, qm)
+    assert file == bundle / "quilting_map.bin" and file.stat().st_size == 40 * 56 * 2 * 2
+    entry = json.loads((bundle / "manifest.json").read_text())["quilting_map"]
+    assert entry["shape"] == [40, 56, 2] and entry["size"] == [40, 56]
+    assert entry["sample_size"] == [32, 32] and entry["dtype"] == "uint16"
+    assert entry["texture"]["internal_format"] == "RG16UI" and entry["texture"]["width"] == 56
+    assert entry["sample_hash"] == qm.meta["sample_hash"]
+    assert {k: entry[k] for k in ("patch", "overlap", "seed", "rule", "tileable")} == {
+        "patch": 16, "overlap": qm.meta["overlap"], "seed": 3, "rule": "seam", "tileable": False,
+    }  # fmt: skip
+    # Row then column, little-endian uint16: what the shader reads.
+    raw = np.frombuffer(file.read_bytes(), dtype="<u2").reshape(40, 56, 2)
+    np.testing.assert_array_equal(raw, qm.indices)
+    back = load_quilting_map(bundle)
+    assert back is not None and back.size == (40, 56)
+    np.testing.assert_array_equal(back.indices, qm.indices)
+    assert back.meta["sample_hash"] == qm.meta["sample_hash"] and back.meta["patch"] == 16
+    load_bundle(bundle)  # the material itself still loads
+
+
+def test_bundle_refuses_a_second_map_without_force(model, bundle):
+    first, _ = synthesize(model, (40, 40), patch=16, seed=0)
+    attach_quilting_map(bundle, first)
+    second, _ = synthesize(model, (48, 48), patch=16, seed=1)
+    with pytest.raises(BtfquiltError, match="already holds"):
+        attach_quilting_map(bundle, second)
+    back = load_quilting_map(bundle)
+    assert back is not None and back.size == (40, 40)  # untouched
+    attach_quilting_map(bundle, second, force=True)
+    back = load_quilting_map(bundle)
+    assert back is not None and back.size == (48, 48)
+    assert not list(bundle.parent.glob(".*tmp"))  # no temporary left behind
+
+
+def test_bundle_refuses_a_map_of_another_sample(model, bundle):
+    qm, _ = synthesize(model, (40, 40), patch=16, seed=0)
+    other = QuiltingMap(qm.indices, qm.patch_ids, {**qm.meta, "sample_hash": "0" * 16})
+    with pytest.raises(BtfquiltError, match="sample_hash"):
+        attach_quilting_map(bundle, other)
+    small = random_tiling((20, 20), (40, 40), 16, 4)
+    with pytest.raises(BtfquiltError, match="sample_size"):
+        attach_quilting_map(bundle, small)
+    assert load_quilting_map(bundle) is None and not (bundle / "quilting_map.bin").exists()
+    # A map whose recorded sample is not the bundle's, or whose file changed, is refused on load.
+    attach_quilting_map(bundle, qm)
+    path = bundle / "manifest.json"
+    man = json.loads(path.read_text())
+    man["quilting_map"]["sample_hash"] = "0" * 16
+    path.write_text(json.dumps(man))
+    with pytest.raises(BtfquiltError, match="sample_hash"):
+        load_quilting_map(bundle)
+    attach_quilting_map(bundle, qm, force=True)
+    data = bytearray((bundle / "quilting_map.bin").read_bytes())
+    data[0] ^= 1
+    (bundle / "quilting_map.bin").write_bytes(bytes(data))
+    with pytest.raises(BtfquiltError, match="SHA-256"):
+        load_quilting_map(bundle)
+
+
+def test_synthesize_cli_writes_into_the_bundle(bundle, capsys):
+    args = ["synthesize", str(bundle), "--into-bundle", "--size", "40", "--patch", "16"]
+    assert main([*args, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["bundle"].endswith("quilting_map.bin") and summary["output"] is None
+    assert summary["seam_ratio"] < summary["seam_ratio_random"]
+    qm = load_quilting_map(bundle)
+    assert qm is not None and qm.size == (40, 40)
+    assert main(args) == 2 and "already holds" in capsys.readouterr().err
+    assert main([*args, "--size", "48", "--force"]) == 0
+    qm = load_quilting_map(bundle)
+    assert qm is not None and qm.size == (48, 48)
+    assert main(["synthesize", str(bundle)]) == 2 and "--into-bundle" in capsys.readouterr().err

@@ -289,23 +289,40 @@ def _quilt_image(a: argparse.Namespace) -> dict[str, Any]:
 
 
 def _add_synthesize(sub: Any) -> None:
-    p = sub.add_parser("synthesize", help="quilt a compressed material into a Quilting Map")
+    p = sub.add_parser(
+        "synthesize",
+        help="quilt a compressed material into a Quilting Map",
+        description="Quilt a compressed material into a Quilting Map: a NAME.qmap.npz file "
+        "(-o), or, with --into-bundle, quilting_map.bin inside the bundle itself, where the "
+        "renderer finds it (docs/format-bundle.md). Defaults are the measured best; "
+        "--overlap 5 --rule paper --cut-cost overlap --features paper is the paper's method.",
+    )
     p.add_argument("material", help="a compressed material bundle, NAME.btfc")
-    p.add_argument("-o", "--output", required=True, help="output Quilting Map, NAME.qmap.npz")
+    p.add_argument("-o", "--output", help="output Quilting Map, NAME.qmap.npz")
+    p.add_argument(
+        "--into-bundle",
+        action="store_true",
+        help="store the map in the bundle (quilting_map.bin); an existing one only with --force",
+    )
     p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
     p.add_argument("--patch", type=int, default=32, help="patch edge in texels (default 32)")
-    p.add_argument("--overlap", type=int, default=6, help="overlap in texels (default 6)")
+    p.add_argument("--overlap", type=int, help="overlap in texels (default patch / 3)")
+    p.add_argument(
+        "--rule", choices=("seam", "paper", "efros-freeman"), default="seam", help="patch choice"
+    )
+    p.add_argument("--candidates", type=int, default=16, help="short list of --rule seam")
     p.add_argument("--p", type=float, default=0.1, help="tolerance p of equation (2)")
-    p.add_argument("--rule", choices=("paper", "efros-freeman"), default="paper")
     p.add_argument("--tolerance", type=float, default=0.1, help="Efros-Freeman tolerance")
+    p.add_argument("--cut-cost", choices=("seam", "overlap"), default="seam", help="cut price")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tileable", action="store_true", help="make the map tile seamlessly")
-    p.add_argument("--bands", type=int, default=2, help="light bands matched (default 2)")
+    p.add_argument("--features", choices=("metric", "paper"), default="metric")
+    p.add_argument("--bands", type=int, default=2, help="light bands matched (paper features)")
     p.add_argument(
         "--max-theta",
         type=float,
         default=30.0,
-        help="views matched: within this many degrees of the normal (default 30)",
+        help="views matched (paper features): within this many degrees of the normal",
     )
     p.add_argument("--channels", type=int, default=16, help="feature channels (default 16)")
     p.add_argument("--preview", help="preview PNG (default: the output with .png)")
@@ -317,37 +334,58 @@ def _add_synthesize(sub: Any) -> None:
 def _synthesize(a: argparse.Namespace) -> dict[str, Any]:
     from ._atomic import atomic_file, check_output
     from .compress import load_bundle
+    from .compress.bundle import QUILTING_MAP, attach_quilting_map
     from .synth.material import btf_seam_ratio, preview, synthesize
     from .synth.quilt import random_tiling
 
-    out = Path(a.output)
-    shown = Path(a.preview) if a.preview else out.with_name(out.name.split(".")[0] + ".png")
-    check_output(out, a.force)
-    check_output(shown, a.force)
-    model = load_bundle(a.material)
+    if not a.output and not a.into_bundle:
+        raise BtfquiltError("expected -o OUTPUT.qmap.npz, --into-bundle, or both", field="-o")
+    out = Path(a.output) if a.output else None
+    shown = Path(a.preview) if a.preview else None
+    if shown is None and out is not None:
+        shown = out.with_name(out.name.split(".")[0] + ".png")
+    for path in (out, shown):
+        if path is not None:
+            check_output(path, a.force)
+    bundle = Path(a.material)
+    if a.into_bundle and not a.force and (bundle / f"{QUILTING_MAP}.bin").exists():
+        raise BtfquiltError(
+            "already holds a Quilting Map (use --force to replace it)", path=bundle,
+            field=QUILTING_MAP,
+        )  # fmt: skip
+    model = load_bundle(bundle)
     qm, report = synthesize(
         model,
         a.size,
         a.patch,
         a.overlap,
+        features=a.features,
         bands=a.bands,
         max_theta_deg=a.max_theta,
         channels=a.channels,
-        p=a.p,
         rule=a.rule,
+        candidates=a.candidates,
+        p=a.p,
         tolerance=a.tolerance,
+        cut_cost=a.cut_cost,
         seed=a.seed,
         tileable=a.tileable,
     )
-    qm.meta["material"] = str(a.material)
-    qm.save(out, a.force)
-    with atomic_file(shown, a.force) as tmp:
-        preview(model, qm).save(tmp, format="PNG")
-    baseline = random_tiling(model.size, a.size, a.patch, a.overlap, a.seed)
+    qm.meta["material"] = str(bundle)
+    if out is not None:
+        qm.save(out, a.force)
+    if a.into_bundle:
+        attach_quilting_map(bundle, qm, a.force, model=model)
+    if shown is not None:
+        with atomic_file(shown, a.force) as tmp:
+            preview(model, qm).save(tmp, format="PNG")
+    baseline = random_tiling(model.size, a.size, a.patch, qm.meta["overlap"], a.seed)
     return {
-        "output": str(out),
-        "preview": str(shown),
+        "output": None if out is None else str(out),
+        "bundle": str(bundle / f"{QUILTING_MAP}.bin") if a.into_bundle else None,
+        "preview": None if shown is None else str(shown),
         "size": list(qm.size),
+        "overlap": qm.meta["overlap"],
         **report,
         "seam_ratio": round(btf_seam_ratio(model, qm), 4),
         "seam_ratio_random": round(btf_seam_ratio(model, baseline), 4),

@@ -15,6 +15,7 @@ from tolerances import TOL
 from btfquilt.compress.basis import Basis
 from btfquilt.directions import hemisphere_to_square
 from btfquilt.render import reference
+from btfquilt.render.context import unbind_framebuffer
 from btfquilt.render.glsl import shader_names, shader_source
 
 PROBE = """
@@ -85,6 +86,7 @@ class Probe:
         fbo.clear()
         self.vao.render(mode=self.ctx.TRIANGLE_STRIP)
         out = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(rows, n, 4)
+        unbind_framebuffer(self.ctx)  # before releasing the bound framebuffer
         fbo.release()
         tex.release()
         return out

@@ -15,19 +15,26 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._atomic import atomic_dir
+from .._atomic import atomic_dir, atomic_file
 from ..directions import DirectionSet
 from ..errors import BtfquiltError
 from .codec import LUT_RESOLUTION
 from .config import CompressionConfig
 from .model import CompressedBTF
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "load_bundle", "save_bundle"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "attach_quilting_map",
+    "load_bundle",
+    "load_quilting_map",
+    "save_bundle",
+]
 
 FORMAT = "btfquilt-material"
 FORMAT_VERSION = 1
@@ -336,3 +343,164 @@ def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Compres
         components=components,
         provenance=prov if isinstance(prov, dict) else {},
     )
+
+
+# -- the Quilting Map in the bundle -------------------------------------------------------------
+#
+# A synthesized texture for the renderer: ``quilting_map.bin``, (H_out, W_out, 2) uint16, the
+# sample (row, col) of each output texel (a TEXTURE_2D, RG16UI), described by the manifest's
+# ``quilting_map`` entry (docs/format-bundle.md). The map is made by :mod:`btfquilt.synth`; the
+# bundle only stores it, so the synthesis types are imported where they are needed.
+
+QUILTING_MAP = "quilting_map"
+QUILTING_MAP_META = ("patch", "overlap", "p", "seed", "tileable", "rule")
+
+if TYPE_CHECKING:
+    from ..synth.quilting_map import QuiltingMap
+
+
+def _manifest_of(path: Path) -> dict[str, Any]:
+    mpath = path / "manifest.json"
+    if not mpath.is_file():
+        raise BtfquiltError("not a material bundle (no manifest.json)", path=path)
+    if mpath.stat().st_size > MAX_MANIFEST_BYTES:
+        raise BtfquiltError("manifest larger than 16 MiB", path=mpath)
+    try:
+        man = json.loads(mpath.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise BtfquiltError(f"not valid JSON ({e})", path=mpath) from None
+    if not isinstance(man, dict) or man.get("format") != FORMAT:
+        raise BtfquiltError(f"expected format {FORMAT!r}", path=mpath, field="format")
+    return man
+
+
+def _bundle_sample_hash(path: Path, model: CompressedBTF | None) -> tuple[str, tuple[int, int]]:
+    """The sample hash a Quilting Map of this bundle's material carries, and its size."""
+    from ..synth.quilting_map import sample_hash
+
+    model = load_bundle(path, verify=False) if model is None else model
+    return sample_hash(np.asarray(model.coefficients)), model.size
+
+
+def attach_quilting_map(
+    bundle_path: str | os.PathLike[str],
+    qmap: QuiltingMap,
+    force: bool = False,
+    *,
+    model: CompressedBTF | None = None,
+) -> Path:
+    """Store ``qmap`` in the bundle as ``quilting_map.bin`` and the manifest's ``quilting_map``.
+
+    The map must have been made from this bundle's material (same sample size and
+    ``sample_hash``; ``model``, the loaded bundle, saves reading it again). An existing map is
+    replaced only with ``force``. Each file is written under a temporary name and renamed into
+    place, the array first and the manifest last, so a reader sees the old map or the new one
+    (or, for an instant while one replaces the other, a hash mismatch that load reports), never
+    a partly written file.
+    """
+    path = Path(bundle_path)
+    man = _manifest_of(path)
+    file = path / f"{QUILTING_MAP}.bin"
+    if not force and (QUILTING_MAP in man or file.exists()):
+        raise BtfquiltError(
+            "already holds a Quilting Map (use --force to replace it)", path=path,
+            field=QUILTING_MAP,
+        )  # fmt: skip
+    expected, size = _bundle_sample_hash(path, model)
+    if tuple(qmap.sample_shape) != tuple(size):
+        raise BtfquiltError(
+            f"the map indexes a {list(qmap.sample_shape)} sample, the bundle's is {list(size)}",
+            path=path, field="quilting_map.sample_size",
+        )  # fmt: skip
+    if qmap.meta.get("sample_hash") != expected:
+        raise BtfquiltError(
+            f"the map was made from sample {qmap.meta.get('sample_hash')!r}, the bundle's "
+            f"material is {expected!r}",
+            path=path, field="quilting_map.sample_hash",
+        )  # fmt: skip
+    a = np.ascontiguousarray(qmap.indices, dtype="<u2")
+    data = a.tobytes()
+    h, w = qmap.size
+    entry: dict[str, Any] = {
+        "file": file.name,
+        "dtype": "uint16",
+        "shape": [h, w, 2],
+        "byte_length": len(data),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "texture": {
+            "target": "TEXTURE_2D",
+            "internal_format": "RG16UI",
+            "width": w,
+            "height": h,
+            "depth": 1,
+        },
+        "size": [h, w],
+        "sample_size": [int(s) for s in qmap.sample_shape],
+        **{k: qmap.meta.get(k) for k in QUILTING_MAP_META},
+        "sample_hash": expected,
+    }
+    man[QUILTING_MAP] = entry
+    try:
+        text = json.dumps(man, indent=1, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise BtfquiltError(f"manifest is not JSON-serializable ({e})", path=path) from None
+    with atomic_file(file, force=True) as tmp:
+        tmp.write_bytes(data)
+    with atomic_file(path / "manifest.json", force=True) as tmp:
+        tmp.write_text(text)
+    return file
+
+
+def load_quilting_map(
+    bundle_path: str | os.PathLike[str],
+    *,
+    verify: bool = True,
+    model: CompressedBTF | None = None,
+) -> QuiltingMap | None:
+    """The bundle's Quilting Map, or None when it has none.
+
+    Validated: the manifest entry's fields, the file's byte length and (unless ``verify=False``)
+    SHA-256, indices inside the sample, and the ``sample_hash`` against the bundle's material
+    (``model``, the loaded bundle, saves reading it again). The map's ``patch_ids`` are not
+    stored: they come back as zeros.
+    """
+    from ..synth.quilting_map import QuiltingMap
+
+    path = Path(bundle_path)
+    man = _manifest_of(path)
+    spec = man.get(QUILTING_MAP)
+    if spec is None:
+        return None
+    mpath = path / "manifest.json"
+    if not isinstance(spec, dict):
+        raise BtfquiltError("expected an object", path=mpath, field=QUILTING_MAP)
+    if spec.get("file") != f"{QUILTING_MAP}.bin" or spec.get("dtype") != "uint16":
+        raise BtfquiltError(
+            f'expected file "{QUILTING_MAP}.bin" of uint16', path=mpath, field=QUILTING_MAP
+        )
+    shape = _need(spec, "shape", list, mpath, f"{QUILTING_MAP}.")
+    if len(shape) != 3 or shape[2] != 2:
+        raise BtfquiltError(f"expected [H, W, 2], got {shape}", path=mpath,
+                            field=f"{QUILTING_MAP}.shape")  # fmt: skip
+    sample_size = _need(spec, "sample_size", list, mpath, f"{QUILTING_MAP}.")
+    if len(sample_size) != 2 or not all(isinstance(s, int) and s > 0 for s in sample_size):
+        raise BtfquiltError(f"expected [rows, cols], got {sample_size}", path=mpath,
+                            field=f"{QUILTING_MAP}.sample_size")  # fmt: skip
+    stored_hash = _need(spec, "sample_hash", str, mpath, f"{QUILTING_MAP}.")
+    a = np.array(_read_array(path, QUILTING_MAP, spec, verify))
+    expected, size = _bundle_sample_hash(path, model)
+    if list(sample_size) != list(size):
+        raise BtfquiltError(f"expected the bundle's size {list(size)}, got {sample_size}",
+                            path=mpath, field=f"{QUILTING_MAP}.sample_size")  # fmt: skip
+    if stored_hash != expected:
+        raise BtfquiltError(
+            f"the map was made from sample {stored_hash!r}, the bundle's material is "
+            f"{expected!r}",
+            path=mpath, field=f"{QUILTING_MAP}.sample_hash",
+        )  # fmt: skip
+    meta = {k: spec.get(k) for k in QUILTING_MAP_META}
+    meta.update(sample_shape=list(size), sample_hash=stored_hash, source=str(path))
+    try:
+        return QuiltingMap(a, np.zeros(a.shape[:2], np.uint32), meta)
+    except BtfquiltError as e:
+        raise BtfquiltError(str(e), path=path / f"{QUILTING_MAP}.bin", field=QUILTING_MAP) from None

@@ -1,14 +1,15 @@
-"""Minimum-error boundary cut through an overlap, by dynamic programming (SPEC equations 3, 4).
+"""Boundary cuts through an overlap, by dynamic programming (SPEC equations 3, 4).
 
 For a vertical overlap strip with per-pixel error e (weighted over views and coefficients, eq. 3)
 
     E[k, l] = e[k, l] + min(E[k-1, l-1], E[k-1, l], E[k-1, l+1])          (4)
 
 and the path is traced back from the smallest E of the last row; the path's texel is the first
-of the new patch. Horizontal strips are the same
-problem transposed; strips on the far sides (the wrap of a tileable map) the same problem
-mirrored. An L-shaped overlap combines the cuts: a pixel takes the new patch when it lies on the
-new patch's side of every cut.
+of the new patch (:func:`cut_mask`, the paper's cut). :func:`seam_cut_mask` solves the same
+recursion with the cost of what the cut actually shows, the pairs of texels it puts side by
+side (below). Horizontal strips are the same problem transposed; strips on the far sides (the
+wrap of a tileable map) the same problem mirrored. An L-shaped overlap combines the cuts: a
+pixel takes the new patch when it lies on the new patch's side of every cut.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-__all__ = ["cut_mask", "vertical_cut"]
+__all__ = ["CUT_COSTS", "cut_mask", "seam_costs", "seam_cut_mask", "vertical_cut"]
+
+CUT_COSTS = ("seam", "overlap")
 
 
 @njit(cache=True)
@@ -85,4 +88,254 @@ def cut_mask(
         mask &= _left_side(err.T, top).T
     if bottom:
         mask &= _left_side(err[::-1].T, bottom).T[::-1]
+    return mask
+
+
+# -- the seam's own cost -----------------------------------------------------------------------
+#
+# The cut above prices a cut by the overlap error e at the texels next to it, a stand-in for what
+# shows: the texels that end up side by side across the cut. Here a cut is priced by exactly
+# those pairs. A cut through a left strip is a boundary b_k per row (texels before it old, from
+# it on new): row k then joins old(k, b_k - 1) to new(k, b_k), and a move of the boundary from
+# one row to the next joins old and new texels vertically, one pair per column it moves across.
+# Summed over those pairs, the squared feature difference is the numerator of the seam ratio
+# (over the features); the dynamic programme of equation (4) minimizes it exactly over
+# boundaries that move by at most ``jump`` texels a row (0: any number, found in two sweeps a
+# row, each move priced by the pairs it crosses). Strips on the other sides are the same problem
+# mirrored or transposed (``orient``: 0 left, 1 right, 2 top, 3 bottom).
+
+
+@njit(cache=True)
+def _frame(orient: int, ph: int, pw: int) -> tuple[int, int, int, int, int, int]:
+    """Patch (row, col) of strip (row k, column b) is (i0 + k di_k + b di_b, j0 + k dj_k + b dj_b):
+    the six coefficients for a strip on the left, right, top or bottom (``orient`` 0 to 3)."""
+    if orient == 0:
+        return 0, 1, 0, 0, 0, 1
+    if orient == 1:
+        return 0, 1, 0, pw - 1, 0, -1
+    if orient == 2:
+        return 0, 0, 1, 0, 1, 0
+    return ph - 1, 0, -1, 0, 1, 0
+
+
+@njit(cache=True)
+def _old_strip(old, ok, orient, width):
+    """The placed texels of a strip: o[k, b + 1] is old(k, b) (b = -1: the texel before the
+    strip), ``o_ok`` 1 where they are placed; ``z_ok`` 1 where the new patch has a texel (k, b).
+    """
+    ph, pw, nc = old.shape[0] - 2, old.shape[1] - 2, old.shape[2]
+    i0, dik, dib, j0, djk, djb = _frame(orient, ph, pw)
+    n = ph if orient < 2 else pw
+    o = np.zeros((n, width + 1, nc), dtype=np.float32)
+    o_ok = np.zeros((n, width + 1), dtype=np.float32)
+    z_ok = np.zeros((n, width + 1), dtype=np.float32)
+    for k in range(n):
+        for b in range(-1, width + 1):
+            i, j = i0 + k * dik + b * dib, j0 + k * djk + b * djb
+            if b < width and ok[i + 1, j + 1]:
+                o_ok[k, b + 1] = 1.0
+                for ch in range(nc):
+                    o[k, b + 1, ch] = old[i + 1, j + 1, ch]
+            if b >= 0 and 0 <= i < ph and 0 <= j < pw:
+                z_ok[k, b] = 1.0
+    return o, o_ok, z_ok
+
+
+@njit(cache=True, fastmath=True)
+def _strip_pairs(o, o_ok, z_ok, z, across, down, up):
+    """The squared differences of the pairs a cut may join: across[k, b] old(k, b - 1) beside
+    new(k, b); down[k, j] new(k - 1, j) above old(k, j) (a boundary moving right across column
+    j); up[k, j] old(k - 1, j) above new(k, j) (moving left). Zero where a texel is missing."""
+    n, m1, nc = o.shape
+    for k in range(n):
+        for b in range(m1):
+            v = np.float32(0.0)
+            for ch in range(nc):
+                d = o[k, b, ch] - z[k, b, ch]
+                v += d * d
+            across[k, b] = v * o_ok[k, b] * z_ok[k, b]
+    for k in range(1, n):
+        for j in range(m1 - 1):
+            vd = np.float32(0.0)
+            vu = np.float32(0.0)
+            for ch in range(nc):
+                d = o[k, j + 1, ch] - z[k - 1, j, ch]
+                vd += d * d
+                d = o[k - 1, j + 1, ch] - z[k, j, ch]
+                vu += d * d
+            down[k, j] = vd * o_ok[k, j + 1] * z_ok[k - 1, j]
+            up[k, j] = vu * o_ok[k - 1, j + 1] * z_ok[k, j]
+
+
+@njit(cache=True, fastmath=True)
+def _strip_dp(across, down, up, jump, path, acc, nxt, came):
+    """Equation (4) over the seam's pairs: the least total cost of a boundary moving at most
+    ``jump`` columns a row (0: any); the boundary per row is written to ``path`` when that has
+    room. ``acc``, ``nxt`` (m + 1) and ``came`` (n, m + 1) are scratch."""
+    n, m1 = across.shape
+    keep = len(path) > 0
+    free = jump <= 0 or jump >= m1 - 1
+    for b in range(m1):
+        acc[b] = across[0, b]
+    for k in range(1, n):
+        if free and not keep:  # any move, cost only: two sweeps carrying the pairs crossed
+            nxt[0] = acc[0]
+            for b in range(1, m1):  # from the left: the boundary moved right across b - 1
+                nxt[b] = min(acc[b], nxt[b - 1] + down[k, b - 1])
+            for b in range(m1 - 2, -1, -1):  # from the right: moved left across b
+                nxt[b] = min(nxt[b], nxt[b + 1] + up[k, b])
+        elif free:  # the same, remembering where each boundary came from
+            for b in range(m1):
+                nxt[b] = acc[b]
+                came[k, b] = b
+            for b in range(1, m1):
+                v = nxt[b - 1] + down[k, b - 1]
+                if v < nxt[b]:
+                    nxt[b] = v
+                    came[k, b] = came[k, b - 1]
+            for b in range(m1 - 2, -1, -1):
+                v = nxt[b + 1] + up[k, b]
+                if v < nxt[b]:
+                    nxt[b] = v
+                    came[k, b] = came[k, b + 1]
+        else:
+            for b in range(m1):
+                best, arg = acc[b], b
+                moved = 0.0
+                for q in range(b - 1, max(-1, b - jump - 1), -1):  # moving right across q .. b - 1
+                    moved += down[k, q]
+                    if acc[q] + moved < best:
+                        best, arg = acc[q] + moved, q
+                moved = 0.0
+                for q in range(b + 1, min(m1, b + jump + 1)):  # moving left across b .. q - 1
+                    moved += up[k, q - 1]
+                    if acc[q] + moved < best:
+                        best, arg = acc[q] + moved, q
+                nxt[b] = best
+                if keep:
+                    came[k, b] = arg
+        for b in range(m1):
+            acc[b] = nxt[b] + across[k, b]
+    b = int(np.argmin(acc[:m1]))
+    if keep:
+        path[n - 1] = b
+        for k in range(n - 1, 0, -1):
+            path[k - 1] = came[k, path[k]]
+    return acc[b]
+
+
+@njit(cache=True)
+def _gather(new, cy, cx, orient, ph, pw, z_ok, z):
+    """z[k, b] = new(k, b) of the patch with its corner at (cy, cx) of ``new``."""
+    n, m1, nc = z.shape
+    hs, ws = new.shape[0], new.shape[1]
+    i0, dik, dib, j0, djk, djb = _frame(orient, ph, pw)
+    wrap = cy + ph > hs or cx + pw > ws
+    for k in range(n):
+        for b in range(m1):
+            if z_ok[k, b]:
+                r = cy + i0 + k * dik + b * dib
+                c = cx + j0 + k * djk + b * djb
+                if wrap:
+                    r, c = r % hs, c % ws
+                for ch in range(nc):
+                    z[k, b, ch] = new[r, c, ch]
+
+
+@njit(cache=True)
+def _seam_costs(old, ok, sample, corners, widths, jump, path):
+    """Seam costs of patches of ``sample`` at ``corners``, summed over the strips; with one
+    corner and room in ``path`` (4, longest strip), also the boundaries of each strip."""
+    ph, pw = old.shape[0] - 2, old.shape[1] - 2
+    out = np.zeros(len(corners))
+    none = np.empty(0, dtype=np.intp)
+    for orient in range(4):
+        if not widths[orient]:
+            continue
+        o, o_ok, z_ok = _old_strip(old, ok, orient, widths[orient])
+        z = np.zeros_like(o)
+        across = np.zeros(o_ok.shape, dtype=np.float32)
+        down = np.zeros(o_ok.shape, dtype=np.float32)
+        up = np.zeros(o_ok.shape, dtype=np.float32)
+        acc = np.empty(o_ok.shape[1])
+        nxt = np.empty(o_ok.shape[1])
+        came = np.zeros(o_ok.shape if path.shape[1] else (1, 1), dtype=np.intp)
+        for i in range(len(corners)):
+            _gather(sample, corners[i, 0], corners[i, 1], orient, ph, pw, z_ok, z)
+            _strip_pairs(o, o_ok, z_ok, z, across, down, up)
+            p = path[orient, : o.shape[0]] if path.shape[1] else none
+            out[i] += _strip_dp(across, down, up, jump, p, acc, nxt, came)
+    return out
+
+
+def _strips(left: int, right: int, top: int, bottom: int) -> NDArray[np.intp]:
+    return np.array([left, right, top, bottom], dtype=np.intp)
+
+
+def seam_costs(
+    old: NDArray[np.float32],
+    ok: NDArray[np.bool_],
+    sample: NDArray[np.float32],
+    corners: NDArray[np.intp],
+    left: int = 0,
+    top: int = 0,
+    right: int = 0,
+    bottom: int = 0,
+    jump: int = 1,
+) -> NDArray[np.float64]:
+    """The seam cost of the best cut (summed over the strips) for patches of ``sample`` with
+    their corners at each of ``corners`` (n, 2), modulo the sample's size; see
+    :func:`seam_cut_mask` for the rest."""
+    c = np.ascontiguousarray(corners, dtype=np.intp).reshape(-1, 2)
+    none = np.zeros((4, 0), dtype=np.intp)
+    out: NDArray[np.float64] = _seam_costs(
+        old, ok, sample, c, _strips(left, right, top, bottom), jump, none
+    )
+    return out
+
+
+def seam_cut_mask(
+    old: NDArray[np.float32],
+    ok: NDArray[np.bool_],
+    new: NDArray[np.float32],
+    left: int = 0,
+    top: int = 0,
+    right: int = 0,
+    bottom: int = 0,
+    jump: int = 1,
+) -> NDArray[np.bool_]:
+    """Where the new patch shows, each cut priced by the pairs of texels it joins.
+
+    Parameters
+    ----------
+    old : ndarray of shape (ph + 2, pw + 2, C)
+        The output's cut features over the patch's footprint and one texel around it.
+    ok : ndarray of bool, shape (ph + 2, pw + 2)
+        Where ``old`` holds a placed texel.
+    new : ndarray of shape (ph, pw, C)
+        The new patch's cut features.
+    left, top, right, bottom : int
+        Widths of the overlap strips on each side (0: none).
+    jump : int
+        The most texels a cut moves from one row (column) to the next: 1 as in equation (4),
+        0 any number.
+    """
+    ph, pw = new.shape[:2]
+    widths = _strips(left, right, top, bottom)
+    paths = np.zeros((4, max(ph, pw)), dtype=np.intp)
+    corner = np.zeros((1, 2), dtype=np.intp)
+    _seam_costs(old, ok, np.ascontiguousarray(new), corner, widths, jump, paths)
+    mask = np.ones((ph, pw), dtype=bool)
+    for orient, width in enumerate(widths):
+        if not width:
+            continue
+        path = paths[orient, : ph if orient < 2 else pw]
+        side = np.arange(pw if orient < 2 else ph)[None, :] >= path[:, None]  # (k, b): new
+        if orient == 1:
+            side = side[:, ::-1]
+        elif orient == 2:
+            side = side.T
+        elif orient == 3:
+            side = side.T[::-1]
+        mask &= side
     return mask

@@ -24,6 +24,7 @@ equation (1) exactly.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,12 +32,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..compress import CompressedBTF
+from ..compress.quantize import dequantize
 from ..directions import uniform_hemisphere
 from ..errors import BtfquiltError
+from ._blas import single_threaded
 
-__all__ = ["MatchFeatures", "btf_features"]
+__all__ = ["FEATURES", "MatchFeatures", "btf_features", "metric_features"]
+
+#: Kinds of features :func:`~btfquilt.synth.material.synthesize` matches on.
+FEATURES = ("metric", "paper")
 
 QUADRATURE = 4096  # equal-area points on the hemisphere for the basis' Gram matrices
+PCA_TEXELS = 1024  # texels the principal axes of the metric features are estimated on
+PCA_OVERSAMPLE = 8  # extra directions of the randomized range finder
+PCA_POWER = 2  # its power iterations
+MAX_VECTORS = 2**25  # texel-vector values decoded at once (128 MiB of float32)
 
 
 @functools.lru_cache(maxsize=16)
@@ -79,6 +89,7 @@ class MatchFeatures:
         }
 
 
+@single_threaded
 def btf_features(
     model: CompressedBTF, *, bands: int = 2, max_theta_deg: float = 30.0, channels: int = 16
 ) -> MatchFeatures:
@@ -114,7 +125,7 @@ def btf_features(
     h, w = model.size
     parts = []
     for i, weight in zip(views, v, strict=True):
-        x = np.einsum("jk,nkc->njc", low, model.view_vectors(i))  # (H*W, k, 3)
+        x = np.matmul(low, model.view_vectors(i))  # (H*W, k, 3)
         parts.append((x * np.sqrt(weight * sigma)[None, :, None]).reshape(h * w, -1))
     f = np.concatenate(parts, axis=1).astype(np.float64)
     # Principal axes of the uncentred second moments, (D, D): cheap for any number of texels,
@@ -125,3 +136,108 @@ def btf_features(
     kept = float(np.clip(evals[order_desc], 0, None).sum()) / total
     proj = (f @ evecs[:, order_desc]).astype(np.float32).reshape(h, w, -1)
     return MatchFeatures(proj, views, [round(float(x), 6) for x in v], bands, kept)
+
+
+def _orthonormal(y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """An orthonormal basis of the columns of ``y`` (n, r), by Cholesky QR (twice, for
+    accuracy): small LAPACK calls only, never a multi-threaded factorization of a big matrix."""
+    for _ in range(2):
+        g = y.T @ y
+        g += np.eye(len(g)) * (1e-12 * max(float(np.trace(g)), 1e-300))
+        y = np.linalg.solve(np.linalg.cholesky(g), y.T).T
+    return y
+
+
+def _texel_vectors(model: CompressedBTF, start: int, stop: int) -> NDArray[np.float32]:
+    """The texel vectors x_t (n, J*K*3) of texels start .. stop - 1 in raster order."""
+    h, w = model.size
+    stop = min(stop, h * w)
+    if model.components is None:  # stored as they are: dequantize a slice, no gather
+        coef = np.asarray(model.coefficients).reshape(h * w, -1)[start:stop]
+        return dequantize(coef, model.offset, model.scale)
+    return model._vectors(np.arange(start, stop))
+
+
+@single_threaded
+def metric_features(
+    model: CompressedBTF, *, channels: int = 16, texels: int = PCA_TEXELS, seed: int = 0
+) -> MatchFeatures:
+    """Features whose squared distance is the one the seam ratio measures.
+
+    The seam ratio compares texels by the sum, over every view sample v, light sample l and
+    colour channel c, of the squared difference of the reconstructed values
+    e = sum_j U[v, j] sum_k Y[l, k] x[j, k, c] (U the view factor or the identity, Y the light
+    basis at the light samples). With U^T U = S^T S and Y^T Y = R^T R (Cholesky), that is the
+    plain squared distance of (S (x) R) x: every view and every light sample weighs the same,
+    the full light function counts (not only its low orders), and the view and light samples
+    themselves never need reconstructing. Those J*K*3 values are then rotated onto their
+    principal axes and the leading ``channels`` kept, as for :func:`btf_features`; the axes come
+    from a randomized range finder (seeded: the same features every run) on at most ``texels``
+    texels on a regular grid, then every texel is projected. With the sRGB transfer the
+    distance is that of the values before decoding.
+
+    Parameters
+    ----------
+    model : CompressedBTF
+    channels : int
+        Principal axes kept.
+    texels : int
+        Texels the axes are estimated on.
+    seed : int
+        Seeds the range finder.
+    """
+    if channels < 1:
+        raise BtfquiltError(f"expected at least 1 channel, got {channels}", field="channels")
+    h, w = model.size
+    j, k = model.n_view_weights, model.basis.count
+    y = np.asarray(model.basis(model.lights.vectors), dtype=np.float64)  # (L, K)
+    r = np.linalg.cholesky(y.T @ y + 1e-12 * np.eye(k)).T  # R^T R = Y^T Y
+    s: NDArray[np.floating[Any]] = np.eye(j)
+    if model.view_factor is not None:
+        u = np.asarray(model.view_factor, np.float64)
+        s = np.linalg.cholesky(u.T @ u + 1e-12 * np.eye(j)).T  # S^T S = U^T U
+
+    # F on a grid of texels: F[t, j', c, k'] = sum_jk S[j', j] R[k', k] x_t[j, k, c] (any order
+    # of the coordinates does: the principal axes do not depend on it).
+    step = max(1, math.ceil(math.sqrt(h * w / max(texels, 1))))
+    rows, cols = np.mgrid[0:h:step, 0:w:step]
+    grid = (rows * w + cols).ravel()
+    every = None
+    if h * w * j * k * 3 <= MAX_VECTORS:  # small enough to decode every texel once
+        every = _texel_vectors(model, 0, h * w)
+        x = every[grid].reshape(-1, j, k, 3)
+    else:
+        x = model._vectors(grid).reshape(-1, j, k, 3)
+    f = np.tensordot(x, r.astype(np.float32), axes=(2, 1))  # (n, J, 3, K)
+    if model.view_factor is not None:
+        f = np.tensordot(f, s.astype(np.float32), axes=(1, 1)).transpose(0, 3, 1, 2)
+    f = np.ascontiguousarray(f, dtype=np.float32).reshape(len(x), -1)
+    # Its leading principal axes: a randomized range finder with power iterations.
+    rank = min(channels + PCA_OVERSAMPLE, f.shape[0], f.shape[1])
+    rng = np.random.default_rng(seed)
+    q = _orthonormal((f @ rng.standard_normal((f.shape[1], rank)).astype(np.float32)).astype(float))
+    for _ in range(PCA_POWER):
+        z = _orthonormal((f.T @ q.astype(np.float32)).astype(np.float64))
+        q = _orthonormal((f @ z.astype(np.float32)).astype(np.float64))
+    b = (q.astype(np.float32).T @ f).astype(np.float64)  # (rank, D)
+    evals, evecs = np.linalg.eigh(b @ b.T)  # the squared singular values of q^T F
+    top = np.argsort(evals)[::-1][: min(channels, rank)]
+    sv = np.sqrt(np.clip(evals[top], 1e-300, None))
+    a = (b.T @ evecs[:, top]) / sv  # (D, channels), orthonormal axes of F
+    kept = float(np.sum(sv**2)) / max(float(np.square(f).sum(dtype=np.float64)), 1e-30)
+    # The same axes on the texel vectors: projecting x through M^T a gives F a.
+    a4: NDArray[np.float64] = a.reshape(j, 3, k, -1)
+    if model.view_factor is not None:
+        a4 = np.tensordot(s, a4, axes=(0, 0))  # sum_j' S[j', j] a[j', ...]
+    ax = np.tensordot(a4, r, axes=(2, 0))  # (J, 3, channels, K): sum_k' a[.., k', ..] R[k', k]
+    a32 = np.ascontiguousarray(ax.transpose(0, 3, 1, 2).reshape(j * k * 3, -1), dtype=np.float32)
+    if every is not None:
+        out = every @ a32
+    else:
+        out = np.empty((h * w, a32.shape[1]), dtype=np.float32)
+        chunk = max(1, MAX_VECTORS // (j * k * 3))
+        for start in range(0, h * w, chunk):
+            out[start : start + chunk] = _texel_vectors(model, start, start + chunk) @ a32
+    nv = len(model.views)
+    weights = [round(1.0 / nv, 6)] * nv
+    return MatchFeatures(out.reshape(h, w, -1), list(range(nv)), weights, model.basis.order, kept)

@@ -5,9 +5,24 @@ under its footprint (the overlap: left, top, L-shaped, or also right/bottom acro
 tileable map) at every position of the sample, by the FFT form of the SSD (:mod:`.search`). With
 features pre-multiplied by the square roots of the weights v_i sigma(j), the SSD over the N
 overlap texels is N d^2 of equation (1), and the tolerance of equation (2) is
-N d_max^2 = p^2 sum |C1|^2; one acceptable candidate is drawn with the seeded generator (the best
-when none is acceptable). Efros and Freeman's rule instead accepts d <= (1 + tolerance) d_best.
-The patch is then joined along the minimum-error boundary cut (:mod:`.cut`).
+N d_max^2 = p^2 sum |C1|^2.
+
+Which candidate is placed depends on the rule. The paper's (``"paper"``) draws one acceptable
+candidate with the seeded generator (the best when none is acceptable); Efros and Freeman's
+(``"efros-freeman"``) accepts d <= (1 + tolerance) d_best. The default, ``"seam"``, cuts each of
+the best few matches and places the one whose cut is cheapest: the SSD over the whole overlap
+only stands in for what shows, the texels that the cut puts side by side.
+
+The patch is then joined along a minimum-cost boundary cut (:mod:`.cut`): by default priced by
+those pairs of texels themselves (``cut_cost="seam"``), else by the overlap error of
+equation (3) (``"overlap"``, the paper's).
+
+Measured on the built-in materials (64x64 samples compressed with the preset ``paper``, 256x256
+outputs, 32-texel patches, seeds 0 to 3, benchmarks/bench_synth.py), the seam ratio of the
+paper's method (its features, overlap 6, rule ``paper``, overlap cut) is 1.9 / 3.1 / 1.0 / 2.7
+(beetle / pebbles / weave / leather); every default below lowers it, together (with the metric
+features of :func:`~.material.synthesize`) to 0.94 / 1.70 / 0.43 / 1.52 (random tiling on the
+same grid: 2.9 / 5.2 / 4.0 / 3.9). Each figure below is the change from these defaults.
 
 References
 ----------
@@ -19,17 +34,27 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from .._progress import progress_bar
 from ..errors import BtfquiltError
-from .cut import cut_mask
+from .cut import CUT_COSTS, cut_mask, seam_costs, seam_cut_mask
 from .quilting_map import QuiltingMap, sample_hash
 from .search import PatchSearch
 
 __all__ = ["RULES", "quilt", "random_tiling"]
 
-RULES = ("paper", "efros-freeman")
+RULES = ("seam", "paper", "efros-freeman")
+CANDIDATES = 16  # short list of the rule "seam"
+CUT_JUMP = 0  # the seam cut moves freely from row to row
+
+
+def default_overlap(patch: int) -> int:
+    """The default overlap of ``patch``-texel patches: a third of them."""
+    return max(1, round(patch / 3))
+
+
 MAX_INDEX = 65535  # uint16 indices
 
 
@@ -41,6 +66,53 @@ def _grid(n: int, patch: int, overlap: int, tileable: bool) -> list[int]:
         return [round(i * n / k) for i in range(k)]
     k = max(1, -(-(n - overlap) // step))
     return [i * step for i in range(k)]
+
+
+Index = tuple[slice | NDArray[np.intp], ...]
+
+
+def _window(y: int, ph: int, h: int, x: int, pw: int, w: int, clip: bool = False) -> Index:
+    """Rows y .. y + ph and columns x .. x + pw of an (h, w) image, wrapping around its edges
+    (or, with ``clip``, repeating them): slices (views) where they stay inside, else a mesh."""
+    if 0 <= y and y + ph <= h and 0 <= x and x + pw <= w:
+        return (slice(y, y + ph), slice(x, x + pw))
+    rows, cols = y + np.arange(ph), x + np.arange(pw)
+    if clip:
+        return np.ix_(np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1))
+    return np.ix_(rows % h, cols % w)
+
+
+def _inside(y: int, ph: int, h: int, x: int, pw: int, w: int) -> NDArray[np.bool_]:
+    """Which texels of that window lie inside the image."""
+    rows, cols = y + np.arange(ph), x + np.arange(pw)
+    return ((rows >= 0) & (rows < h))[:, None] & ((cols >= 0) & (cols < w))[None, :]
+
+
+@njit(cache=True)
+def _place(canvas, cut_canvas, f, g, indices, patch_ids, filled, y, x, cy, cx, new, k):
+    """Copy the new patch (corner (cy, cx) of the sample) to (y, x) of the output where ``new``
+    is set, wrapping around both: its features, cut features, sample indices and patch id."""
+    h, w = filled.shape
+    hs, ws, nc = f.shape
+    ng = g.shape[2]
+    ph, pw = new.shape
+    cols, scols = np.empty(pw, np.intp), np.empty(pw, np.intp)
+    for j in range(pw):
+        cols[j], scols[j] = (x + j) % w, (cx + j) % ws
+    for i in range(ph):
+        r, sr = (y + i) % h, (cy + i) % hs
+        for j in range(pw):
+            if new[i, j]:
+                c, sc = cols[j], scols[j]
+                for ch in range(nc):
+                    canvas[r, c, ch] = f[sr, sc, ch]
+                if cut_canvas.shape[2]:
+                    for ch in range(ng):
+                        cut_canvas[r, c, ch] = g[sr, sc, ch]
+                indices[r, c, 0] = sr
+                indices[r, c, 1] = sc
+                patch_ids[r, c] = k
+                filled[r, c] = True
 
 
 def _validate(
@@ -90,18 +162,25 @@ def quilt(
     patch: int = 32,
     overlap: int | None = None,
     *,
+    rule: str = "seam",
+    candidates: int = CANDIDATES,
     p: float = 0.1,
-    rule: str = "paper",
     tolerance: float = 0.1,
     seed: int = 0,
     tileable: bool = False,
     sample_wraps: bool = False,
     cut: bool = True,
+    cut_cost: str = "seam",
+    cut_jump: int = CUT_JUMP,
     cut_features: NDArray[np.floating[Any]] | None = None,
     identity: NDArray[Any] | None = None,
     progress: bool | None = None,
 ) -> QuiltingMap:
     """Synthesize a Quilting Map of ``size`` from a feature image of the sample.
+
+    The defaults are the measured best (see the module's docstring for the numbers);
+    ``overlap=round(patch / 6), rule="paper", cut_cost="overlap", cut_jump=1`` is the paper's
+    method.
 
     Parameters
     ----------
@@ -110,20 +189,52 @@ def quilt(
     size : (int, int)
         Output (rows, cols): any size.
     patch, overlap : int
-        Patch edge and overlap in texels (overlap defaults to patch / 6, as Efros and Freeman).
+        Patch edge and overlap in texels. The overlap defaults to patch / 3, twice Efros and
+        Freeman's patch / 6: a wider overlap leaves the cut room to go around structures.
+        patch / 6 -> patch / 3 lowers the worst seam ratio of the built-in materials from 2.2
+        to 1.7, for 1.4 times the patches; patch / 2 lowers it to 1.59 and 5 / 8 of the patch
+        to 1.40 (all four then below 1.5), for 1.6 and 2.8 times the patches (and time) of
+        patch / 3, which is what the speed targets allow.
+    rule : str
+        How a patch is chosen among the candidates: ``"seam"`` (default) cuts the
+        ``candidates`` best matches (by the SSD of equation 1) and places the one whose cut
+        joins the least different texels (the ``cut_cost="seam"`` price, on ``cut_features``);
+        ``"paper"`` draws one at random among those within the tolerance p of equation (2) (the
+        best when none is); ``"efros-freeman"`` among those within 1 + ``tolerance`` of the
+        best. On the built-in materials ``"seam"`` lowers the
+        seam ratio by 20 to 40 % from ``"paper"`` (whose p = 0.1 accepts hardly any candidate
+        but the best).
+    candidates : int
+        Short list of the rule ``"seam"``. From 16, 8 raises the worst seam ratio (pebbles) by
+        6 %; 32 lowers it by 3 % but raises leather's by 7 %, for twice the pricing. Pruning
+        the list to the matches near the best SSD raises the seam ratio: the cheapest seam is
+        often not among the closest matches.
     p : float
         Tolerance of equation (2) (rule ``"paper"``).
-    rule : str
-        ``"paper"`` (equation 2) or ``"efros-freeman"`` (within 1 + ``tolerance`` of the best).
+    tolerance : float
+        Tolerance of the rule ``"efros-freeman"``.
     seed : int
         Seeds the random choices; the same seed gives the same map, byte for byte.
     tileable : bool
         Make a toroidal map whose edges match each other.
     sample_wraps : bool
         The sample is periodic (as the built-in materials are): patches may be taken across its
-        edges, so every texel can start one.
+        edges, so every texel can start one. Off by default: the sample's own continuation
+        then matches every overlap perfectly, and the map becomes the sample tiled, seamless
+        but repeating with the sample's period (with the continuation excluded, shifted
+        copies of it take its place; excluding those too, the seam ratio is no better than
+        without wrapping).
     cut : bool
-        Join patches along the minimum-error boundary cut (else the new patch covers the overlap).
+        Join patches along a minimum-cost boundary cut (else the new patch covers the overlap).
+    cut_cost : str
+        What a cut costs: ``"seam"`` (default) the squared feature differences of the pairs of
+        texels it joins, which is what the seam ratio measures; ``"overlap"`` the overlap error
+        e of equation (3) at the texels either side (Kwatra et al. 2003's form of the paper's
+        cut). ``"seam"`` lowers the seam ratio by 7 to 40 %.
+    cut_jump : int
+        How many texels a seam cut may move from one row to the next: 1 as in equation (4),
+        0 (default) any number (the texels it moves across are priced too): 1 to 4 % lower
+        seam ratios than 1, at the same cost.
     cut_features : ndarray of shape (Hs, Ws, C'), optional
         Features for the boundary cut (equation 3, weights rho(i) alpha_j); default ``features``.
     identity : ndarray, optional
@@ -139,73 +250,95 @@ def quilt(
     if not np.all(np.isfinite(f)):
         raise BtfquiltError("non-finite values", field="features")
     g = f if cut_features is None else np.ascontiguousarray(cut_features, dtype=np.float32)
-    if g.shape[:2] != f.shape[:2]:
+    if g.ndim != 3 or g.shape[:2] != f.shape[:2]:
         raise BtfquiltError("expected the rows and columns of the features", field="cut_features")
-    overlap = max(1, round(patch / 6)) if overlap is None else overlap
+    if g is not f and not np.all(np.isfinite(g)):
+        raise BtfquiltError("non-finite values", field="cut_features")
+    overlap = default_overlap(patch) if overlap is None else overlap
     hs, ws = f.shape[:2]
     h, w = size
     _validate((hs, ws), (h, w), patch, overlap, p, rule, tolerance, tileable)
+    if cut_cost not in CUT_COSTS:
+        raise BtfquiltError(f"expected one of {CUT_COSTS}, got {cut_cost!r}", field="cut_cost")
+    if candidates < 1:
+        raise BtfquiltError(f"expected at least 1, got {candidates}", field="candidates")
+    if cut_jump < 0:
+        raise BtfquiltError(f"expected 0 (any) or more, got {cut_jump}", field="cut_jump")
 
     rng = np.random.default_rng(seed)
     search = PatchSearch(f, patch, wrap=sample_wraps)
     span_r, span_c = search.positions
     ys, xs = _grid(h, patch, overlap, tileable), _grid(w, patch, overlap, tileable)
-    canvas = np.zeros((h, w, f.shape[2]), dtype=np.float32)
-    cut_canvas = canvas if g is f else np.zeros((h, w, g.shape[2]), dtype=np.float32)
+    # What is placed so far, in the features and the cut features. Where the features are the
+    # leading channels of the cut features (as synthesize passes them), one canvas holds both.
+    nf = f.shape[2]
+    shared = g is not f and g.shape[2] >= nf and np.array_equal(g[..., :nf], f)
+    if g is f or shared:
+        cut_canvas = np.zeros((h, w, g.shape[2]), dtype=np.float32)
+        canvas = cut_canvas[..., :nf]
+        main, main_src, extra, extra_src = cut_canvas, g, np.zeros((1, 1, 0), np.float32), g
+    else:
+        canvas = np.zeros((h, w, nf), dtype=np.float32)
+        cut_canvas = np.zeros((h, w, g.shape[2]), dtype=np.float32)
+        main, main_src, extra, extra_src = canvas, f, cut_canvas, g
     filled = np.zeros((h, w), dtype=bool)
     indices = np.zeros((h, w, 2), dtype=np.uint16)
     patch_ids = np.zeros((h, w), dtype=np.uint32)
-    offsets = np.arange(patch)
     jobs = [(r, c) for r in range(len(ys)) for c in range(len(xs))]
+    seam = cut_cost == "seam"
 
     for k, (r, c) in enumerate(progress_bar(jobs, desc="quilt", unit="patch", enabled=progress)):
         y, x = ys[r], xs[c]
-        if tileable:
-            rows, cols = (y + offsets) % h, (x + offsets) % w
-        else:
-            rows, cols = y + offsets[: min(patch, h - y)], x + offsets[: min(patch, w - x)]
-        ph, pw = len(rows), len(cols)
-        grid = np.ix_(rows, cols)
+        ph, pw = (patch, patch) if tileable else (min(patch, h - y), min(patch, w - x))
+        out = _window(y, ph, h, x, pw, w)
         mask = np.zeros((patch, patch), dtype=bool)
-        mask[:ph, :pw] = filled[grid]
+        mask[:ph, :pw] = filled[out]
+        overlapping = bool(mask.any())
+        strips = {
+            "left": min(xs[c - 1] + patch - x, pw) if c > 0 else 0,
+            "top": min(ys[r - 1] + patch - y, ph) if r > 0 else 0,
+            "right": max(0, x + patch - w) if tileable and c == len(xs) - 1 else 0,
+            "bottom": max(0, y + patch - h) if tileable and r == len(ys) - 1 else 0,
+        }
+        if overlapping and ((cut and seam) or rule == "seam"):
+            around = _window(y - 1, ph + 2, h, x - 1, pw + 2, w, clip=not tileable)
+            old, placed = cut_canvas[around], filled[around]
+            if not (tileable or isinstance(around[0], slice)):  # none beyond the output's edge
+                placed = placed & _inside(y - 1, ph + 2, h, x - 1, pw + 2, w)
 
-        if not mask.any():
+        if not overlapping:
             cy, cx = int(rng.integers(0, span_r)), int(rng.integers(0, span_c))
         else:
             template = np.zeros((patch, patch, f.shape[2]), dtype=np.float32)
-            template[:ph, :pw] = canvas[grid]
-            costs = search.costs(template, mask)
-            if rule == "paper":
-                limit = p * p * float(np.sum(template.astype(np.float64) ** 2))
+            template[:ph, :pw] = canvas[out]  # zero where nothing is placed yet
+            costs = search.costs(template, mask).ravel()
+            if rule == "seam":
+                n = min(candidates, costs.size)
+                short = np.argpartition(costs, n - 1)[:n] if n < costs.size else np.arange(n)
+                short = short[np.argsort(costs[short], kind="stable")]
+                corners = np.stack(np.divmod(short, span_c), axis=-1)
+                priced = seam_costs(old, placed, g, corners, jump=cut_jump, **strips)
+                pick = int(short[int(np.argmin(priced))])
             else:
-                limit = (1.0 + tolerance) ** 2 * float(costs.min())
-            ok = np.flatnonzero(costs.ravel() <= limit)
-            pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
-            cy, cx = divmod(pick, costs.shape[1])
+                if rule == "paper":
+                    limit = p * p * float(np.square(template).sum(dtype=np.float64))
+                else:
+                    limit = (1.0 + tolerance) ** 2 * float(costs.min())
+                ok = np.flatnonzero(costs <= limit)
+                pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
+            cy, cx = divmod(pick, span_c)
 
-        src = np.ix_((cy + offsets[:ph]) % hs, (cx + offsets[:pw]) % ws)
-        new = np.ones((ph, pw), dtype=bool)
-        if cut and mask.any():
-            old = cut_canvas[grid].astype(np.float64)
-            err = np.sum((old - g[src]) ** 2, axis=-1)
-            new = cut_mask(
-                err,
-                left=min(xs[c - 1] + patch - x, pw) if c > 0 else 0,
-                top=min(ys[r - 1] + patch - y, ph) if r > 0 else 0,
-                right=max(0, x + patch - w) if tileable and c == len(xs) - 1 else 0,
-                bottom=max(0, y + patch - h) if tileable and r == len(ys) - 1 else 0,
-            )
+        src = _window(cy, ph, hs, cx, pw, ws)
+        if cut and overlapping:
+            if seam:
+                new = seam_cut_mask(old, placed, g[src], jump=cut_jump, **strips)
+            else:
+                d = cut_canvas[out] - g[src]
+                new = cut_mask(np.einsum("ijc,ijc->ij", d, d).astype(np.float64), **strips)
             new |= ~mask[:ph, :pw]  # never leave a texel unfilled
-        rr, cc = np.nonzero(new)
-        out_r, out_c = rows[rr], cols[cc]
-        in_r, in_c = (cy + rr) % hs, (cx + cc) % ws
-        canvas[out_r, out_c] = f[in_r, in_c]
-        if cut_canvas is not canvas:
-            cut_canvas[out_r, out_c] = g[in_r, in_c]
-        indices[out_r, out_c, 0] = in_r
-        indices[out_r, out_c, 1] = in_c
-        patch_ids[out_r, out_c] = k
-        filled[out_r, out_c] = True
+        else:
+            new = np.ones((ph, pw), dtype=bool)
+        _place(main, extra, main_src, extra_src, indices, patch_ids, filled, y, x, cy, cx, new, k)
 
     meta = {
         "sample_shape": [hs, ws],
@@ -214,10 +347,13 @@ def quilt(
         "overlap": overlap,
         "p": p,
         "rule": rule,
+        "candidates": candidates,
         "tolerance": tolerance,
         "seed": seed,
         "tileable": tileable,
         "cut": cut,
+        "cut_cost": cut_cost,
+        "cut_jump": cut_jump,
         "sample_wraps": sample_wraps,
     }
     return QuiltingMap(indices, patch_ids, meta)
@@ -231,7 +367,7 @@ def random_tiling(
     seed: int = 0,
 ) -> QuiltingMap:
     """The baseline: patches at random places on the same grid, pasted without matching or cut."""
-    overlap = max(1, round(patch / 6)) if overlap is None else overlap
+    overlap = default_overlap(patch) if overlap is None else overlap
     hs, ws = sample_shape
     h, w = size
     _validate((hs, ws), (h, w), patch, overlap, 0.0, "paper", 0.0, False)

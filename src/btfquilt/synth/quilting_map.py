@@ -6,8 +6,12 @@ Q(r), the sample's value there. Stored as ``NAME.qmap.npz`` (a NumPy zip, read w
     indices    uint16 (H, W, 2)   sample (row, col) of each output texel; row 0 on top
     patch_ids  uint32 (H, W)      which placed patch each texel shows (for seam maps)
     meta       str (JSON)         {"format": "qmap", "version": 1, "sample_shape": [Hs, Ws],
-                                   "sample_hash", "patch", "overlap", "p", "rule", "tolerance",
-                                   "seed", "tileable", "sample_wraps"}
+                                   "sample_hash", "patch", "overlap", "p", "rule", "candidates",
+                                   "tolerance", "seed", "tileable", "cut", "cut_cost",
+                                   "cut_jump", "sample_wraps", "features"}
+
+For the renderer, a map can also live inside the material bundle (``quilting_map.bin``, see
+``docs/format-bundle.md`` and :func:`btfquilt.compress.bundle.attach_quilting_map`).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ def sample_hash(array: NDArray[Any]) -> str:
     """A short, stable identity of a sample: SHA-256 of its shape, dtype and bytes."""
     a = np.ascontiguousarray(array)
     h = hashlib.sha256(f"{a.shape}{a.dtype.str}".encode())
-    h.update(a.tobytes())
+    h.update(a.data)  # the bytes, without a copy
     return h.hexdigest()[:16]
 
 
