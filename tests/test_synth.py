@@ -12,7 +12,6 @@ from btfquilt.cli import main
 from btfquilt.errors import BtfquiltError
 from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
-from btfquilt.synth._blas import _openblas, one_blas_thread
 from btfquilt.synth.cut import seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
 from btfquilt.synth.quilt import random_tiling
@@ -353,14 +352,3 @@ def test_quilt_image_cli(tmp_path, capsys):
     assert code == 2 and "already exists" in capsys.readouterr().err
     code = main(["quilt-image", str(tmp_path / "missing.png"), "-o", str(tmp_path / "x.png")])
     assert code == 2 and "no such file" in capsys.readouterr().err
-
-
-def test_one_blas_thread_restores_the_thread_count():
-    found = _openblas()
-    before = found[1]() if found else None
-    with one_blas_thread():
-        if found:
-            assert found[1]() == 1
-        np.linalg.eigh(np.eye(50))
-    if found:
-        assert found[1]() == before

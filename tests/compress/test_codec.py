@@ -125,3 +125,10 @@ def test_nan_in_store_is_caught_while_reading(tmp_path, smooth_btf: BTF) -> None
     arr[5, 2, 0, 0, 1] = np.inf
     with pytest.raises(BtfquiltError, match="non-finite"):
         compress(open_btf(path), preset("paper"))
+
+
+def test_compress_leaves_an_in_memory_btf_unchanged(pebbles16) -> None:
+    btf = open_btf(pebbles16).load()
+    before = btf.data.copy()
+    compress(btf, preset("balanced").with_(target_ratio=None, texel_components=8))
+    np.testing.assert_array_equal(btf.data, before)  # the sRGB transfer works on copies

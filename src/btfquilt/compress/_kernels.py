@@ -1,4 +1,5 @@
-"""Numba kernels for the per-sample work over whole BTF views: the transfer function and the
+"""Numba kernels for the per-sample work over whole BTF views: the transfer function, the
+conversion of half floats read from a store (with the transfer, in one table lookup) and the
 error sums of the metrics (fused, so no temporaries of the view's size are made).
 
 ``math.pow`` costs tens of nanoseconds, too much for the 1.3e9 samples of a 256x256 UBO2003 BTF,
@@ -11,6 +12,7 @@ tabulated curve is below 1e-7 (the curvature over a step of 2^-11); values past 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numba
@@ -105,3 +107,31 @@ def error_sums(ref: np.ndarray, rec: np.ndarray, table: np.ndarray, out: np.ndar
             se += e * e
         out[i, 0] += se
         out[i, 1] += le
+
+
+@functools.lru_cache(maxsize=2)
+def half_table(encode: bool) -> NDArray[np.float32]:
+    """The float32 value of every float16 bit pattern, sRGB-encoded by :func:`transfer` when
+    ``encode``: a lookup in it gives exactly what converting, then encoding, gives. (Serial:
+    readers' threads may build it at once.)"""
+    x = np.arange(1 << 16, dtype=np.uint16).view(np.float16).astype(np.float32)
+    if encode:
+        transfer_serial(x, ENCODE, True)
+    return x
+
+
+@numba.njit(cache=True, nogil=True)
+def from_half(src: np.ndarray, table: np.ndarray, out: np.ndarray) -> bool:  # pragma: no cover
+    """``out = table[src]`` for float16 bit patterns ``src`` (n, m, 3), any strides, into
+    float32 ``out`` of the same shape, on the calling thread; False if a value is not finite.
+
+    One pass instead of three (convert, check, encode) over a view read from a half-float store.
+    """
+    finite = True
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            for c in range(3):
+                b = src[i, j, c]
+                finite &= (b & 0x7C00) != 0x7C00  # exponent all ones: inf or NaN
+                out[i, j, c] = table[b]
+    return finite

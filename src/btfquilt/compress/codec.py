@@ -1,9 +1,14 @@
 """Compression of a dense BTF into a :class:`~.model.CompressedBTF`, streaming over its views.
 
-Memory: a few views of the dense BTF at a time (float32; the next ones are read on threads while
-one is fitted), plus the light coefficients of every view, V x K x H x W x 3 float32 (K/L of the
-dense size), plus the texel vectors. :mod:`.tiled` computes the same model streaming over tiles
-of texels through Dask instead, in memory bounded by the tile (and on a cluster).
+Two passes over the views, each read and fitted on threads while the caller works on the last
+one: with the view stage, the first reads only the few chunk tiles of the view statistics
+(:func:`~.tiled.view_sample`); the second fits every view and, with the view stage, projects a
+batch of views at a time onto the view basis, keeping only the texel vectors. :mod:`.tiled`
+computes the same model streaming over tiles of texels through Dask instead, in memory bounded
+by the tile (and on a cluster), with the same arithmetic per texel.
+
+Memory: the texel vectors (H*W x J*K*3 float32), a batch of :data:`VIEW_BATCH` views' light
+coefficients (K/L of a float32 view each), and the views being read.
 
 Stages (see :mod:`.config`): for each view, the light fit is one (K, L) matrix times the view's
 (L, H*W*3) samples; the view stage is the eigen-decomposition of the V x V Gram matrix of those
@@ -19,13 +24,16 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import Any, TypeVar
 
+import numba
 import numpy as np
+import zarr
 from numpy.typing import NDArray
 
+from .._blas import one_blas_thread
 from .._progress import progress_bar
 from ..btf import BTF
 from ..directions import DirectionSet
@@ -39,17 +47,28 @@ from .quantize import quantize
 
 __all__ = [
     "compress",
-    "iter_views_ahead",
     "payload_bytes",
     "subset_lights",
     "texel_components_for_ratio",
 ]
 
 F32 = NDArray[np.float32]
+T = TypeVar("T")
 LUT_RESOLUTION = 64
 MAX_TEXEL_COMPONENTS = 4096  # CompressionConfig's bound
-#: Views read ahead of the one being processed (on threads: zarr's decoding releases the GIL).
+#: Threads that read (and fit) views ahead of the one being processed: zarr's decoding, the
+#: kernels and BLAS release the GIL.
 READ_AHEAD = 2
+#: Zarr settings while reading: a shard's inner chunks decode a batch at a time, concurrently
+#: (by default one at a time, each a round trip to a thread: a third slower, on one core).
+ZARR_READ = {"codec_pipeline.batch_size": 64}
+#: Views fitted ahead (their coefficients, K/L of a view, wait while a batch is projected).
+FIT_AHEAD = 4
+#: Views whose light coefficients are projected onto the view basis together.
+VIEW_BATCH = 16
+#: Texels per block of the light fit (a few MB of samples) and of the view projection.
+FIT_BLOCK = 2048
+TEXEL_BLOCK = 128
 
 
 def subset_lights(lights: DirectionSet, index: Sequence[int] | None) -> DirectionSet:
@@ -109,52 +128,182 @@ def resolve(config: CompressionConfig, shape: Sequence[int]) -> CompressionConfi
     return config.with_(texel_components=m)
 
 
-def iter_views_ahead(
-    btf: BTF, progress: bool | None = None, desc: str = "read"
-) -> Iterator[tuple[int, F32]]:
-    """``(index, view)`` for every view of ``btf`` (float32 (L, H, W, 3), checked finite), the
-    next :data:`READ_AHEAD` views being read on threads while the caller works on this one."""
-    v = btf.shape[0]
-    with ThreadPoolExecutor(READ_AHEAD) as pool:
-        pending = [pool.submit(btf.view, i) for i in range(min(READ_AHEAD, v))]
-        for i in progress_bar(range(v), desc=desc, unit="view", enabled=progress):
+def iter_ahead(
+    fn: Callable[[int], T],
+    n: int,
+    progress: bool | None = None,
+    desc: str = "read",
+    ahead: int = READ_AHEAD,
+) -> Iterator[tuple[int, T]]:
+    """``(i, fn(i))`` for ``i`` in ``range(n)``, in order, computed on :data:`READ_AHEAD`
+    threads up to ``ahead`` calls ahead of the caller. The threads are the parallelism: the
+    numba kernels they call run on the calling thread, and the caller should hold
+    :func:`~.._blas.one_blas_thread` where ``fn`` does linear algebra."""
+    pool = ThreadPoolExecutor(READ_AHEAD, initializer=numba.set_num_threads, initargs=(1,))
+    with pool, zarr.config.set(ZARR_READ):
+        pending = [pool.submit(fn, i) for i in range(min(ahead, n))]
+        for i in progress_bar(range(n), desc=desc, unit="view", enabled=progress):
             x = pending.pop(0).result()
-            if i + READ_AHEAD < v:
-                pending.append(pool.submit(btf.view, i + READ_AHEAD))
+            if i + ahead < n:
+                pending.append(pool.submit(fn, i + ahead))
             yield i, x
 
 
-def light_coefficients(
+def read_samples(
     btf: BTF,
-    config: CompressionConfig,
-    light_index: Sequence[int] | None,
-    progress: bool | None,
-    sample_index: NDArray[np.intp] | None = None,
-) -> tuple[F32, F32 | None]:
-    """The light fit of every view, in the transfer domain.
-
-    Returns
-    -------
-    a : ndarray of shape (V, K, H*W, 3), float32
-    sample : ndarray of shape (V, K, len(sample_index), 3), float32, or None
-        ``a`` at the flat texel indices ``sample_index``, for statistics over views.
-    """
-    v, _, h, w, _ = btf.shape
-    lights = subset_lights(btf.lights, light_index)
-    p = fit_matrix(config.light_basis, lights, config.regularization).astype(np.float32)
-    k = p.shape[0]
-    a = np.empty((v, k, h * w, 3), np.float32)
-    sample = None if sample_index is None else np.empty((v, k, len(sample_index), 3), np.float32)
-    sel = None if light_index is None else np.asarray(light_index)
-    for i, x in iter_views_ahead(btf, progress, "fit lights"):
+    v: int,
+    sel: NDArray[np.intp] | None,
+    transfer: str,
+    rows: slice = slice(None),
+    cols: slice = slice(None),
+    stride: int = 1,
+) -> tuple[NDArray[Any], F32 | None]:
+    """View ``v`` at the texels ``rows`` x ``cols`` (every ``stride``-th, row-major) under the
+    light samples ``sel`` (all when None): ``(x, None)`` with ``x`` (L', n, 3) float32 in the
+    transfer domain, checked finite; or, from a half-float store, ``(bits, table)``: the float16
+    bit patterns (L', n, 3) and the table that maps them there (:func:`fit_texels` converts,
+    checks and encodes with one lookup, block by block, instead of three passes over the view).
+    Single-threaded: the readers are threads."""
+    data = btf.data
+    if isinstance(data, zarr.Array) and data.dtype == np.float16:
+        # Lights are picked after reading: zarr's selection by an index array is far slower.
+        raw = np.asarray(data[v, :, rows, cols, :])
         if sel is not None:
-            x = np.ascontiguousarray(x[sel])
-        if config.transfer == "srgb":
-            _kernels.transfer(x, _kernels.ENCODE, True)
-        np.matmul(p, x.reshape(len(lights), -1), out=a[i].reshape(k, -1))
-        if sample is not None:
-            sample[i] = a[i][:, sample_index]
-    return a, sample
+            raw = raw[sel]
+        bits = raw.reshape(len(raw), -1, 3)[:, ::stride].view(np.uint16)
+        return bits, _kernels.half_table(transfer == "srgb")
+    x = btf.read(v, slice(None), rows, cols)
+    if sel is not None:
+        x = x[sel]
+    x = x.reshape(len(x), -1, 3)[:, ::stride]
+    if transfer == "srgb":
+        # Encoded in place, so never in the caller's in-memory array itself.
+        aliased = not btf.is_lazy and sel is None
+        x = np.array(x, order="C", copy=True if aliased else None)
+        _kernels.transfer_serial(x, _kernels.ENCODE, True)
+    return np.ascontiguousarray(x), None
+
+
+def fit_texels(p: F32, x: NDArray[Any], table: F32 | None = None) -> tuple[F32, bool]:
+    """The light fit ``p @ x`` of samples ``x`` (L, n, 3), texel-major: (n, K, 3); with
+    ``table``, ``x`` holds their float16 bit patterns (see :func:`read_samples`). Also returns
+    False if a sample was not finite (only checked with ``table``).
+
+    By blocks of :data:`FIT_BLOCK` texels, converted (with ``table``) into a buffer that stays
+    in cache, one product each, transposed to texel-major there.
+    """
+    l, n, _ = x.shape
+    k = p.shape[0]
+    out = np.empty((n, k, 3), np.float32)
+    buf = None if table is None else np.empty((l, FIT_BLOCK, 3), np.float32)
+    finite = True
+    for s in range(0, n, FIT_BLOCK):
+        c = x[:, s : s + FIT_BLOCK]
+        if buf is not None and table is not None:
+            c, bits = buf[:, : c.shape[1]], c
+            finite &= _kernels.from_half(bits, table, c)
+        y = p @ c.reshape(l, -1)
+        out[s : s + c.shape[1]] = y.reshape(k, -1, 3).transpose(1, 0, 2)
+    return out, finite
+
+
+def fit_view(
+    btf: BTF,
+    v: int,
+    p: F32,
+    sel: NDArray[np.intp] | None,
+    transfer: str,
+    rows: slice = slice(None),
+    cols: slice = slice(None),
+    stride: int = 1,
+) -> F32:
+    """The light coefficients (n, K, 3) of view ``v`` at the texels of :func:`read_samples`,
+    read and fitted on the calling thread."""
+    x, table = read_samples(btf, v, sel, transfer, rows, cols, stride)
+    a, finite = fit_texels(p, x, table)
+    if not finite:
+        raise BtfquiltError(
+            f"non-finite values (NaN or inf) in view {v}", path=btf.path, field="data"
+        )
+    return a
+
+
+def _fitter(
+    btf: BTF,
+    p: F32,
+    sel: NDArray[np.intp] | None,
+    transfer: str,
+    picks: Sequence[tuple[slice, slice, int]] = ((slice(None), slice(None), 1),),
+) -> Callable[[int], F32]:
+    """``fn(v)``: the light coefficients (n, K, 3) of view ``v`` at the texels of ``picks``
+    (``(rows, cols, stride)``, concatenated)."""
+
+    def fit(v: int) -> F32:
+        parts = [fit_view(btf, v, p, sel, transfer, r, c, s) for r, c, s in picks]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    return fit
+
+
+def view_gram(
+    btf: BTF, p: F32, sel: NDArray[np.intp] | None, transfer: str, progress: bool | None
+) -> NDArray[np.float64]:
+    """The V x V Gram matrix of the light coefficients at the texels of
+    :func:`~.tiled.view_sample` (those of the tiled path), reading only their chunk tiles."""
+    from .tiled import tiles_for, view_sample
+
+    chunks = tiles_for(btf)
+    picks = [
+        (slice(r0, r1), slice(c0, c1), s)
+        for (r0, r1, c0, c1), s in ((chunks[i], s) for i, s in view_sample(chunks))
+    ]
+    fit = _fitter(btf, p, sel, transfer, picks)
+    sample: F32 | None = None
+    for i, a in iter_ahead(fit, btf.shape[0], progress, "view basis"):
+        if sample is None:
+            sample = np.empty((btf.shape[0], a.size), np.float32)
+        sample[i] = a.reshape(-1)  # texel-major, the same order for every view
+    assert sample is not None
+    return gram(sample)
+
+
+def texel_vectors(
+    btf: BTF,
+    p: F32,
+    sel: NDArray[np.intp] | None,
+    transfer: str,
+    view_factor: F32 | None,
+    progress: bool | None,
+) -> F32:
+    """(H*W, J*K*3) texel vectors, order (j, k, c), streaming over the views: each view's light
+    coefficients are projected onto the view factor (V, J) a batch of views at a time, or
+    without it written into place, so that only the output is held whole."""
+    v, _, h, w, _ = btf.shape
+    n, k = h * w, p.shape[0]
+    fit = _fitter(btf, p, sel, transfer)
+    if view_factor is None:
+        x = np.empty((n, v, k, 3), np.float32)
+        for i, a in iter_ahead(fit, v, progress, "fit lights", FIT_AHEAD):
+            x[:, i] = a
+        return x.reshape(n, -1)
+    x = np.zeros((n, view_factor.shape[1], k * 3), np.float32)
+    batch: list[F32] = []  # a few views' coefficients, (n, K*3) each, as the readers return them
+    for i, a in iter_ahead(fit, v, progress, "fit lights", FIT_AHEAD):
+        batch.append(a.reshape(n, k * 3))
+        if len(batch) == VIEW_BATCH or i == v - 1:
+            add_projection(x, batch, view_factor[i + 1 - len(batch) : i + 1])
+            batch.clear()
+    return x.reshape(n, -1)
+
+
+def add_projection(x: F32, batch: Sequence[F32], u: F32) -> None:
+    """Add to the texel vectors ``x`` (n, J, K*3) the light coefficients of a batch of views,
+    (n, K*3) each, weighted by their rows ``u`` (B, J) of the view factor: per texel a (J, B) x
+    (B, K*3) product, by blocks of :data:`TEXEL_BLOCK` texels that stay in cache."""
+    ut = np.ascontiguousarray(u.T)
+    for s in range(0, len(x), TEXEL_BLOCK):
+        blk = np.stack([b[s : s + TEXEL_BLOCK] for b in batch], axis=1)
+        x[s : s + TEXEL_BLOCK] += np.matmul(ut, blk)
 
 
 def gram(x: F32, block: int = 131072) -> NDArray[np.float64]:
@@ -165,20 +314,6 @@ def gram(x: F32, block: int = 131072) -> NDArray[np.float64]:
         b = np.ascontiguousarray(x[:, s : s + block].T)
         g += b.T @ b
     return g
-
-
-def texel_vectors(a: F32, view_factor: F32 | None, block: int = 2048) -> F32:
-    """(H*W, J*K*3) texel vectors from view-major coefficients (V, K, H*W, 3), projected on the
-    view factor (V, J) when given."""
-    v, k, n, _ = a.shape
-    j = v if view_factor is None else view_factor.shape[1]
-    x = np.empty((n, j, k, 3), np.float32)
-    for s in range(0, n, block):
-        blk = a[:, :, s : s + block]
-        if view_factor is not None:
-            blk = (view_factor.T @ blk.reshape(v, -1)).reshape(j, k, -1, 3)
-        x[s : s + block] = blk.transpose(2, 0, 1, 3)
-    return x.reshape(n, j * k * 3)
 
 
 def view_basis(gram: NDArray[np.float64], n: int) -> F32:
@@ -283,18 +418,15 @@ def compress(
     >>> from btfquilt.compress import compress, preset  # doctest: +SKIP
     >>> model = compress(open_btf("beetle.btf.zarr"), preset("balanced"))  # doctest: +SKIP
     """
-    v, _, _, w, _ = btf.shape
     lights, config = prepare(btf, config, light_index)
-    from .tiled import tiles_for, view_sample_index  # the same statistics as the tiled path
-
-    index = view_sample_index(tiles_for(btf), w) if config.view_stage == "pca" else None
-    a, sample = light_coefficients(btf, config, light_index, progress, index)
+    p = fit_matrix(config.light_basis, lights, config.regularization).astype(np.float32)
+    sel = None if light_index is None else np.asarray(light_index, dtype=np.intp)
     view_factor = None
-    if sample is not None:
-        view_factor = view_basis(gram(sample.reshape(v, -1)), config.view_components)
-    del sample
-    x = texel_vectors(a, view_factor)
-    del a
+    with one_blas_thread():  # the passes over the views split the work on their own threads
+        if config.view_stage == "pca":
+            g = view_gram(btf, p, sel, config.transfer, progress)
+            view_factor = view_basis(g, config.view_components)
+        x = texel_vectors(btf, p, sel, config.transfer, view_factor, progress)
     pca = None
     if config.texel_stage == "pca":
         pca = as_stored(

@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from .._atomic import atomic_file
+from .._blas import one_blas_thread
 from ..btf import BTF
 from . import _kernels
-from .codec import iter_views_ahead, payload_bytes, resolve
+from .codec import iter_ahead, payload_bytes, resolve
 from .config import CompressionConfig, preset
 from .metrics import ErrorTable, model_errors
 from .model import CompressedBTF
@@ -62,7 +63,9 @@ def per_view_pca_errors(
     if not 1 <= min(components) <= top <= nl * 3:
         raise ValueError(f"component counts must lie in 1..{nl * 3}")
     sums = {m: np.zeros((v, nl, 2)) for m in components}
-    for i, x in iter_views_ahead(btf, progress, "per-view PCA"):
+
+    def view_sums(i: int) -> None:  # on the reading threads, one view each
+        x = btf.view(i)
         rows = x.reshape(nl, n, 3).transpose(1, 0, 2).reshape(n, nl * 3)  # texel x (light, c)
         mean = rows.mean(axis=0, dtype=np.float64)
         c = rows - mean.astype(np.float32)
@@ -76,6 +79,10 @@ def per_view_pca_errors(
             rec = dequantize(q.data, q.offset, q.scale) @ basis[:m] + mean16
             rec = np.ascontiguousarray(rec.reshape(n, nl, 3).transpose(1, 0, 2).reshape(nl, -1))
             _kernels.error_sums(ref, np.maximum(rec, 0.0), _kernels.ENCODE, sums[m][i])
+
+    with one_blas_thread():
+        for _ in iter_ahead(view_sums, v, progress, "per-view PCA"):
+            pass
     return {m: ErrorTable(btf.views, btf.lights, s, n * 3) for m, s in sums.items()}
 
 

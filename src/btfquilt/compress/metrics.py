@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blas import one_blas_thread
 from ..btf import BTF
 from ..directions import DirectionSet
 from . import _kernels
-from .codec import iter_views_ahead, subset_lights
+from .codec import iter_ahead, subset_lights
 from .model import CompressedBTF
 
 __all__ = [
@@ -96,10 +97,16 @@ def _errors(
 ) -> ErrorTable:
     v, _, h, w, _ = btf.shape
     sums = np.zeros((v, len(lights), 2))
-    for i, full in iter_views_ahead(btf, progress, desc):
+
+    def view_sums(i: int) -> None:  # on the reading threads, one view each
+        full = btf.view(i)
         ref = np.ascontiguousarray(full[lights]).reshape(len(lights), -1)
         rec = np.ascontiguousarray(predict(i, full), dtype=np.float32).reshape(len(lights), -1)
         _kernels.error_sums(ref, rec, _kernels.ENCODE, sums[i])
+
+    with one_blas_thread():
+        for _ in iter_ahead(view_sums, v, progress, desc):
+            pass
     return ErrorTable(btf.views, subset_lights(btf.lights, lights.tolist()), sums, h * w * 3)
 
 

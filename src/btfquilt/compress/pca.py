@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from ..errors import BtfquiltError
@@ -98,10 +99,14 @@ class PCA:
     variances: F64
     total: float
 
-    def project(self, x: NDArray[np.floating]) -> F32:
+    def project(self, x: NDArray[np.floating], rows: int = 8192) -> F32:
         """Coefficients of rows ``x`` (n, D): shape (n, M), float32."""
         m = self.mean.astype(np.float32)
-        return ((x - m) @ self.components.T.astype(np.float32)).astype(np.float32)
+        c = self.components.T.astype(np.float32)
+        out = np.empty((len(x), c.shape[1]), np.float32)
+        for s in range(0, len(x), rows):  # by row blocks: no centred copy of x
+            out[s : s + rows] = (x[s : s + rows] - m) @ c
+        return out
 
 
 def _sum(x: F32) -> F64:
@@ -121,7 +126,18 @@ def _apply(x: F32, w: F32) -> F64:
 
 
 def _orth(z: F64) -> F64:
-    q, _ = np.linalg.qr(z)
+    """An orthonormal basis of the columns of a tall ``z``: Cholesky QR twice, a few large
+    products (Householder QR's many small steps stall its threads on a busy machine: up to
+    seconds for 1728 x 140), or Householder QR where ``z`` is too ill-conditioned for it."""
+    q = z
+    try:
+        for _ in range(2):
+            r = np.linalg.cholesky(q.T @ q, upper=True)
+            q = scipy.linalg.solve_triangular(r, q.T, trans="T").T
+    except np.linalg.LinAlgError:
+        return np.linalg.qr(z)[0]
+    if not np.allclose(q.T @ q, np.eye(q.shape[1]), rtol=0.0, atol=1e-10):
+        return np.linalg.qr(z)[0]
     return q
 
 

@@ -36,7 +36,8 @@ def quantize(x: NDArray[np.floating], kind: str) -> Quantized:
     """Quantize the columns (channels) of ``x`` (N, C)."""
     c = x.shape[1]
     if kind == "float16":
-        if not np.all(np.abs(x) <= 65504.0):
+        lo, hi = x.min(initial=0.0), x.max(initial=0.0)  # no temporary of x's size; NaN fails
+        if not (-65504.0 <= lo and hi <= 65504.0):
             raise BtfquiltError(
                 "coefficients overflow float16 (|value| > 65504); use uint8", field="quantization"
             )

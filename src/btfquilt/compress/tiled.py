@@ -34,11 +34,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blas import one_blas_thread
 from .._progress import progress_bar
 from ..btf import BTF, open_btf
 from ..errors import BtfquiltError
-from . import _kernels
-from .codec import as_stored, assemble, gram, prepare, view_basis
+from .codec import (
+    VIEW_BATCH,
+    add_projection,
+    as_stored,
+    assemble,
+    fit_view,
+    gram,
+    prepare,
+    view_basis,
+)
 from .config import CompressionConfig
 from .fit import fit_matrix
 from .pca import fit_pca
@@ -51,8 +60,6 @@ Tile = tuple[int, int, int, int]  # row0, row1, col0, col1 (half-open)
 
 #: Texels of the view statistics (a V x V matrix, settled long before every texel is counted).
 VIEW_STATS_TEXELS = 4096
-#: Views whose light coefficients are projected onto the view basis in one matrix product.
-VIEW_BATCH = 16
 DEFAULT_TILE = 128
 
 
@@ -116,16 +123,18 @@ def _source(src: _Local | str) -> BTF:
     return src.btf if isinstance(src, _Local) else _open(src)
 
 
-def _read(btf: BTF, v: int, tile: Tile, sel: NDArray[np.intp] | None, transfer: str) -> F32:
-    """View ``v`` of the tile under the fitted lights, in the transfer domain: (L', n*3)."""
+def _fit(
+    btf: BTF,
+    v: int,
+    tile: Tile,
+    p: F32,
+    sel: NDArray[np.intp] | None,
+    transfer: str,
+    stride: int = 1,
+) -> F32:
+    """The light coefficients (n, K, 3) of view ``v`` at the tile's texels (every ``stride``-th)."""
     r0, r1, c0, c1 = tile
-    x = btf.read(v, slice(None), slice(r0, r1), slice(c0, c1))
-    if sel is not None:
-        x = x[sel]
-    x = np.ascontiguousarray(x, dtype=np.float32)
-    if transfer == "srgb":
-        _kernels.transfer_serial(x, _kernels.ENCODE, True)
-    return x.reshape(len(x), -1)
+    return fit_view(btf, v, p, sel, transfer, slice(r0, r1), slice(c0, c1), stride)
 
 
 def _gram_task(
@@ -139,13 +148,7 @@ def _gram_task(
     """V x V Gram matrix of the light coefficients at every ``stride``-th texel of ``tile``."""
     btf = _source(src)
     v = btf.shape[0]
-    k = p.shape[0]
-    n = (tile[1] - tile[0]) * (tile[3] - tile[2])
-    keep = np.arange(0, n, stride)
-    coef = np.empty((v, k, len(keep), 3), np.float32)
-    for i in range(v):
-        a = (p @ _read(btf, i, tile, sel, transfer)).reshape(k, n, 3)
-        coef[i] = a[:, keep]
+    coef = np.stack([_fit(btf, i, tile, p, sel, transfer, stride) for i in range(v)])
     return gram(coef.reshape(v, -1))
 
 
@@ -157,7 +160,8 @@ def _fit_task(
     transfer: str,
     view_factor: F32 | None,
 ) -> F32:
-    """The tile's texel vectors: (n, J*K*3), texels row-major within the tile, order (j, k, c)."""
+    """The tile's texel vectors: (n, J*K*3), texels row-major within the tile, order (j, k, c);
+    the arithmetic of :func:`~.codec.texel_vectors`."""
     btf = _source(src)
     v = btf.shape[0]
     k = p.shape[0]
@@ -165,19 +169,14 @@ def _fit_task(
     if view_factor is None:
         x = np.empty((n, v, k, 3), np.float32)
         for i in range(v):
-            a = p @ _read(btf, i, tile, sel, transfer)
-            x[:, i] = a.reshape(k, n, 3).transpose(1, 0, 2)
+            x[:, i] = _fit(btf, i, tile, p, sel, transfer)
         return x.reshape(n, -1)
-    j = view_factor.shape[1]
-    acc = np.zeros((j, k * n * 3), np.float32)  # contiguous sums; transposed once at the end
-    batch = np.empty((min(VIEW_BATCH, v), k * n * 3), np.float32)
+    x = np.zeros((n, view_factor.shape[1], k * 3), np.float32)
     for s in range(0, v, VIEW_BATCH):
-        b = min(VIEW_BATCH, v - s)
-        for i in range(b):
-            np.matmul(p, _read(btf, s + i, tile, sel, transfer), out=batch[i].reshape(k, -1))
-        acc += view_factor[s : s + b].T @ batch[:b]
-    del batch
-    return np.ascontiguousarray(acc.reshape(j, k, n, 3).transpose(2, 0, 1, 3)).reshape(n, -1)
+        views = range(s, min(s + VIEW_BATCH, v))
+        batch = [_fit(btf, i, tile, p, sel, transfer).reshape(n, -1) for i in views]
+        add_projection(x, batch, view_factor[s : s + len(batch)])
+    return x.reshape(n, -1)
 
 
 def _project_task(x: F32, mean: F32, components: F32) -> F32:
@@ -229,7 +228,7 @@ class _Threads:
                     pb.update()
 
         try:
-            with _Bar():
+            with _Bar(), one_blas_thread():  # Dask's threads split the work
                 return list(dask.compute(*tasks, scheduler="threads", num_workers=self.workers))
         finally:
             pb.close()
@@ -252,7 +251,8 @@ class _Threads:
                 else parts[i]
                 for i in range(0, len(parts), 2)
             ]
-        return dask.compute(parts[0], scheduler="threads", num_workers=self.workers)[0]
+        with one_blas_thread():
+            return dask.compute(parts[0], scheduler="threads", num_workers=self.workers)[0]
 
     def release(self, blocks: list[Any]) -> None:
         blocks.clear()

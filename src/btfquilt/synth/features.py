@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._blas import single_threaded
 from ..compress import CompressedBTF
 from ..compress.quantize import dequantize
 from ..directions import uniform_hemisphere
 from ..errors import BtfquiltError
-from ._blas import single_threaded
 
 __all__ = ["FEATURES", "MatchFeatures", "btf_features", "metric_features"]
 
