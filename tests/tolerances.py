@@ -21,6 +21,11 @@ GL_VS_CPU = {"rtol": 2e-3, "atol": 2e-5}
 #: The light table (bilinear over a 32x32 equal-area grid, half floats) against the exact
 #: decode: RMS relative to the RMS value.
 LIGHT_TABLE_REL_RMS = 2e-2
+#: The dense form (half floats) against the dense BTF's exact interpolation: where the 128x128
+#: face tables pick the face that holds the direction, float16 rounding (TOL["float16"]); near
+#: a face's edge the table may pick the neighbour, whose clipped weights differ a little (RMS
+#: relative to the RMS value, over all pixels).
+DENSE_FACE_TABLE_REL_RMS = 1e-2
 #: Golden images (8-bit sRGB): mean and 99th percentile of the absolute difference, in levels.
 GOLDEN_MEAN = 1.5
 GOLDEN_P99 = 12

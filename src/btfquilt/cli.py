@@ -467,6 +467,11 @@ def _add_render(sub: Any) -> None:
         default=REALTIME_COMPONENTS,
         help=f"texel components decoded (default {REALTIME_COMPONENTS}; 0: all)",
     )
+    p.add_argument(
+        "--dense",
+        metavar="STORE",
+        help="render the dense sample NAME.btf.zarr itself (uncompressed) through the same map",
+    )
     p.add_argument("--turntable", help="also write a turntable video, NAME.mp4")
     p.add_argument("--orbit", choices=("light", "camera"), default="light")
     p.add_argument("--frames", type=int, default=90, help="turntable frames (default 90)")
@@ -499,7 +504,7 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
     mesh = get_mesh(a.mesh)
     camera = parse_camera(a.camera) if a.camera else default_camera(mesh)
     lights = [parse_light(s) for s in a.light] if a.light else default_lights(mesh)
-    material = load_material(a.bundle, a.qmap, a.components or None)
+    material = load_material(a.bundle, a.qmap, a.components or None, a.dense)
     kw = {
         "exposure": a.exposure,
         "tonemap": a.tonemap,
@@ -636,6 +641,15 @@ def _compress(a: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+def _add_dense(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--dense",
+        metavar="STORE",
+        help="the dense sample, NAME.btf.zarr, for the compressed/dense toggle (default: the "
+        "bundle's recorded input, where it exists)",
+    )
+
+
 def _add_view(sub: Any) -> None:
     p = sub.add_parser(
         "view", help="look at a material in the browser (WebGL2, a local server on 127.0.0.1)"
@@ -645,13 +659,21 @@ def _add_view(sub: Any) -> None:
     p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
     p.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
     p.add_argument("--no-browser", action="store_true", help="print the URL, open no browser")
+    _add_dense(p)
     p.set_defaults(run=_view)
 
 
 def _view(a: argparse.Namespace) -> dict[str, Any]:
     from .viewer.commands import run_view
 
-    return run_view(a.bundle, qmap=a.qmap, mesh=a.mesh, port=a.port, open_browser=not a.no_browser)
+    return run_view(
+        a.bundle,
+        qmap=a.qmap,
+        mesh=a.mesh,
+        port=a.port,
+        open_browser=not a.no_browser,
+        dense=a.dense,
+    )
 
 
 def _add_export(sub: Any) -> None:
@@ -660,6 +682,7 @@ def _add_export(sub: Any) -> None:
     p.add_argument("--html", required=True, metavar="DIR", help="the output folder")
     p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
     p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
+    _add_dense(p)
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=_export)
@@ -668,7 +691,7 @@ def _add_export(sub: Any) -> None:
 def _export(a: argparse.Namespace) -> dict[str, Any]:
     from .viewer.commands import run_export
 
-    return run_export(a.html, a.bundle, qmap=a.qmap, mesh=a.mesh, force=a.force)
+    return run_export(a.html, a.bundle, qmap=a.qmap, mesh=a.mesh, force=a.force, dense=a.dense)
 
 
 def _print(result: dict[str, Any], as_json: bool) -> None:

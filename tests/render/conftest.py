@@ -49,7 +49,16 @@ def qmap():
 
 
 @pytest.fixture(scope="session")
-def materials(models, qmap):
+def materials(models, qmap, beetle16):
+    """The two compressed forms on the map, and the dense sample itself on it."""
     from btfquilt.render.material import RenderMaterial
 
-    return {p: RenderMaterial.build(m, qmap) for p, m in models.items()}
+    out = {p: RenderMaterial.build(m, qmap) for p, m in models.items()}
+    out["dense"] = RenderMaterial.dense(beetle16, qmap)
+    return out
+
+
+@pytest.fixture(scope="session")
+def dense_store(beetle16, tmp_path_factory):
+    """The beetle's dense sample as a store, ``beetle.btf.zarr``."""
+    return beetle16.save(tmp_path_factory.mktemp("dense") / "beetle.btf.zarr")

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from btfquilt.btf import BTF
 from btfquilt.cli import main
 from btfquilt.compress.bundle import save_bundle
+from btfquilt.directions import uniform_hemisphere
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +36,24 @@ def test_render_writes_the_image_and_a_turntable(bundle, qmap_file, tmp_path, ca
     assert report["material"]["output"] == [32, 32]
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(mp4))
     assert frames == 3
+
+
+def test_render_dense_draws_the_sample_itself(bundle, dense_store, qmap_file, tmp_path, capsys):
+    png = tmp_path / "dense.png"
+    args = ["render", str(bundle), "-o", str(png), "--qmap", str(qmap_file), "--size", "48x32"]
+    assert main([*args, "--dense", str(dense_store), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["material"]["form"] == "dense" and report["material"]["output"] == [32, 32]
+    assert np.asarray(Image.open(png)).std() > 5
+
+
+def test_render_dense_refuses_a_store_that_is_not_the_bundles_sample(bundle, tmp_path, capsys):
+    d = uniform_hemisphere(7)
+    other = BTF(np.zeros((7, 7, 16, 16, 3), np.float32), d, d).save(tmp_path / "other.btf.zarr")
+    out = tmp_path / "x.png"
+    assert main(["render", str(bundle), "-o", str(out), "--dense", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert f"{other}: views: 7 directions, the bundle has 81" in err and not out.exists()
 
 
 def test_render_refuses_to_overwrite_without_force(bundle, tmp_path, capsys):

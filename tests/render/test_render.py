@@ -8,13 +8,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from tolerances import GL_VS_CPU, GOLDEN_MEAN, GOLDEN_P99, LIGHT_TABLE_REL_RMS, TOL
+from tolerances import (
+    DENSE_FACE_TABLE_REL_RMS,
+    GL_VS_CPU,
+    GOLDEN_MEAN,
+    GOLDEN_P99,
+    LIGHT_TABLE_REL_RMS,
+    TOL,
+)
 
 from btfquilt.errors import BtfquiltError
 from btfquilt.render import reference
 from btfquilt.render.camera import Camera, PointLight
 from btfquilt.render.context import check_gl_error
-from btfquilt.render.material import RenderMaterial
+from btfquilt.render.material import DENSE_MAX_BYTES, RenderMaterial, dense_layout
 from btfquilt.render.mesh import plane, torus_knot
 from btfquilt.render.renderer import Renderer
 from btfquilt.synth.quilting_map import QuiltingMap
@@ -50,7 +57,7 @@ def gbuffer(r: Renderer, mesh, camera, lights, **kw):
     return cov, st[cov][:, :2], lod, view[cov][:, :3], light[cov][:, None, :3]
 
 
-@pytest.mark.parametrize("form", ["paper", "balanced"])
+@pytest.mark.parametrize("form", ["paper", "balanced", "dense"])
 @pytest.mark.parametrize("filter", ["nearest", "bilinear", "full"])
 def test_gl_matches_the_cpu_reference(renderers, form, filter):
     r = renderers[form]
@@ -62,6 +69,51 @@ def test_gl_matches_the_cpu_reference(renderers, form, filter):
     cpu = reference.radiance(r.material, st, lod, view, light, [LIGHT.radiant], filter)
     assert cpu.max() > 0.05
     np.testing.assert_allclose(gl, cpu, **GL_VS_CPU)
+
+
+def _same_faces(a, b):
+    """Per point, whether two (index, weight) lookups use the same directions."""
+    return np.array(
+        [set(i[w > 1e-6]) == set(j[v > 1e-6]) for i, w, j, v in zip(*a, *b, strict=True)]
+    )
+
+
+def test_the_dense_form_is_the_dense_btf_at_the_fragment_inputs(renderers, beetle16):
+    """GL's dense form against :func:`reference.ground_truth` (the exact enclosing directions)
+    on the fragment stage's own inputs: float16 rounding where the face tables pick the face
+    that holds the direction, a little more near a face's edge."""
+    r = renderers["dense"]
+    cov, st, _, view, lvec = gbuffer(r, plane(), CAMERA, [LIGHT], filter="nearest")
+    gl = r.render(plane(), CAMERA, [LIGHT], output="linear", filter="nearest")[cov][:, :3]
+    light = lvec[:, 0]
+    d2 = np.einsum("ni,ni->n", light, light)[:, None]
+    truth = reference.ground_truth(beetle16, r.material.qmap, st, view, light)
+    truth *= np.asarray(LIGHT.radiant, np.float32) / d2
+    assert truth.max() > 0.05
+    rel = np.sqrt(np.mean((gl - truth) ** 2)) / np.sqrt(np.mean(truth**2))
+    assert rel < DENSE_FACE_TABLE_REL_RMS
+    mat = r.material
+    same = _same_faces(reference.view_weights(mat, view), beetle16.views.enclosing(view))
+    same &= _same_faces(reference.light_weights(mat, light), beetle16.lights.enclosing(light))
+    assert same.mean() > 0.8
+    np.testing.assert_allclose(gl[same], truth[same], **TOL["float16"])
+
+
+def test_the_dense_form_fits_webgl2_or_is_refused(beetle16, qmap):
+    cols, rows, layers = dense_layout((81, 81, 64, 64, 3))  # the demo material: 7 full layers
+    assert (cols * 64, rows * 64, layers) == (2048, 1920, 7)
+    assert layers * rows * 64 * cols * 64 * 6 < DENSE_MAX_BYTES
+    with pytest.raises(BtfquiltError, match="more than the limit of 256 MiB") as e:
+        dense_layout((81, 81, 256, 256, 3))
+    assert e.value.field == "data"
+    with pytest.raises(BtfquiltError, match="2048-texel"):
+        dense_layout((1, 1, 4096, 16, 3))
+    with pytest.raises(BtfquiltError, match="limit of 1 MiB"):
+        RenderMaterial.dense(beetle16, qmap, max_bytes=1 << 20)
+    # On another map the atlas is shared; only the map differs.
+    mat = RenderMaterial.dense(beetle16, qmap)
+    raw = mat.remapped(None)
+    assert raw.qmap.size == (16, 16) and raw.textures["u_dense"] is mat.textures["u_dense"]
 
 
 def test_lights_add_up_and_follow_the_inverse_square_law(renderers):

@@ -20,12 +20,15 @@ class Material:
     qmap_path: Path
     model: Any
     qmap: Any
+    btf: Any  # the dense sample
+    dense: Path  # its store
 
 
 @pytest.fixture(scope="session")
 def material(tmp_path_factory) -> Material:
-    """The built-in beetle, 16x16 texels at the UBO2003 directions, compressed with
-    ``balanced`` (texel PCA) into a bundle, and a tileable 32x32 Quilting Map of 8x8 patches."""
+    """The built-in beetle, 16x16 texels at the UBO2003 directions (the dense store),
+    compressed with ``balanced`` (texel PCA) into a bundle, and a tileable 32x32 Quilting Map
+    of 8x8 patches."""
     from btfquilt.compress import compress, preset, save_bundle
     from btfquilt.directions import ubo2003
     from btfquilt.sample import sample_material
@@ -38,7 +41,8 @@ def material(tmp_path_factory) -> Material:
     save_bundle(model, out / "beetle.btfc", extra={"metrics": metrics})
     qm, _ = synthesize(model, (32, 32), patch=8, overlap=2, seed=3, tileable=True)
     qm.save(out / "beetle.qmap.npz")
-    return Material(out / "beetle.btfc", out / "beetle.qmap.npz", model, qm)
+    dense = btf.save(out / "beetle.btf.zarr")
+    return Material(out / "beetle.btfc", out / "beetle.qmap.npz", model, qm, btf, dense)
 
 
 @pytest.fixture(scope="session")
@@ -46,7 +50,7 @@ def package(material, tmp_path_factory) -> Path:
     from btfquilt.viewer.site import load_inputs, write_package_of
 
     out = tmp_path_factory.mktemp("package")
-    write_package_of(out, load_inputs(material.bundle, material.qmap_path))
+    write_package_of(out, load_inputs(material.bundle, material.qmap_path, dense=material.dense))
     return out
 
 

@@ -3,6 +3,7 @@ render package; the `view` and `export` subcommands."""
 
 from __future__ import annotations
 
+import dataclasses
 import http.client
 import json
 import os
@@ -17,7 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from btfquilt.btf import BTF
 from btfquilt.cli import main
+from btfquilt.directions import ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin
@@ -172,6 +175,83 @@ def test_the_package_holds_what_the_renderer_uploads(material, package):
     assert np.array_equal(i, mesh.indices.reshape(-1)) and spec["stride"] == 48
 
 
+def test_the_package_holds_the_dense_sample_as_the_renderer_uploads_it(material, package):
+    doc = json.loads((package / "material.json").read_text())
+    mat = RenderMaterial.dense(material.btf, material.qmap)
+    dense = doc["variants"]["dense"]
+    assert dense["defines"] == mat.defines and dense["info"]["form"] == "dense"
+    for name, t in mat.textures.items():
+        spec = dense["textures"][name]
+        assert (spec["format"], spec["shape"]) == (t.format, list(t.levels[0].shape))
+        assert (package / spec["file"]).read_bytes() == np.ascontiguousarray(t.levels[0]).tobytes()
+    for name, u in mat.uniforms.items():
+        got = np.array(dense["uniforms"][name]["data"], np.float32).reshape(u.shape)
+        np.testing.assert_array_equal(got, u)
+    # A texture the forms share is one file; on the identity map only the map differs.
+    files = {k: v["file"] for k, v in dense["textures"].items()}
+    assert files["u_dense"] == "dense-u_dense.bin" and files["u_qmap"] == "u_qmap.bin"
+    assert dense["raw"] == {"textures": {"u_qmap": doc["variants"]["raw"]["textures"]["u_qmap"]},
+                            "uniforms": {}}  # fmt: skip
+    assert doc["info"]["dense"] == {"source": "file", "path": "beetle.btf.zarr"}
+
+
+@pytest.fixture(scope="module")
+def other_stores(tmp_path_factory):
+    """Stores that are not the test bundle's sample: 8x8 texels; 7 directions."""
+    out = tmp_path_factory.mktemp("other")
+    d = uniform_hemisphere(7)
+    small = BTF(np.zeros((81, 81, 8, 8, 3), np.float32), ubo2003(), ubo2003())
+    few = BTF(np.zeros((7, 7, 16, 16, 3), np.float32), d, d)
+    return small.save(out / "small.btf.zarr"), few.save(out / "few.btf.zarr")
+
+
+def test_view_and_export_refuse_a_dense_store_that_is_not_the_bundles_sample(
+    material, other_stores, tmp_path, capsys
+):
+    small, few = other_stores
+    out = tmp_path / "out"
+    for store, want in (
+        (small, "data: the sample is 8x8 texels, the bundle's is 16x16"),
+        (few, "views: 7 directions, the bundle has 81"),
+    ):
+        assert (
+            main(["export", "--html", str(out), str(material.bundle), "--dense", str(store)]) == 2
+        )
+        assert main(["view", str(material.bundle), "--no-browser", "--dense", str(store)]) == 2
+        assert capsys.readouterr().err.count(f"{store}: {want}") == 2
+    assert not out.exists()
+
+
+def model_input(bundle):
+    return json.loads((bundle / "manifest.json").read_text())["provenance"]["input"]
+
+
+def test_the_bundle_records_its_input_where_the_viewer_finds_it(
+    material, other_stores, tmp_path, monkeypatch
+):
+    import btfquilt.compress.run as run
+    from btfquilt.btf import open_btf
+    from btfquilt.compress import preset, save_bundle
+    from btfquilt.viewer.site import load_inputs
+
+    monkeypatch.setattr(run, "compress", lambda btf, config, **kw: material.model)  # no fit
+    bundle = tmp_path / "recorded.btfc"
+    run.compress_to_bundle(open_btf(material.dense), preset("balanced"), bundle, holdout=False)
+    inputs = load_inputs(bundle)
+    assert inputs.dense is not None
+    assert inputs.info["dense"] == {"source": "bundle", "path": "beetle.btf.zarr"}
+    assert model_input(bundle) == str(material.dense.resolve())
+    # A recorded input that is gone or does not match is no error: the page says why.
+    for src, why in (
+        (tmp_path / "gone.btf.zarr", "no dense sample"),
+        (other_stores[0], "small.btf.zarr cannot be shown: data: the sample is 8x8"),
+    ):
+        model = dataclasses.replace(material.model, provenance={"input": str(src)})
+        save_bundle(model, tmp_path / "b.btfc", force=True)
+        inputs = load_inputs(tmp_path / "b.btfc")
+        assert inputs.dense is None and why in inputs.info["dense"]["unavailable"]
+
+
 def test_view_and_export_refuse_a_missing_or_invalid_bundle(tmp_path, capsys):
     bad = tmp_path / "bad.btfc"
     bad.mkdir()
@@ -219,6 +299,7 @@ def test_view_serves_until_ctrl_c(material, browser):
             assert page.pixels().std() > 5 and page.errors() == [], page.messages
             if doc["info"]["quilting_map"]["source"] == "identity":
                 assert page.page.is_disabled("#raw-sample")
+            assert page.page.is_disabled("#dense-sample")  # the bundle records no input
         finally:
             page.page.context.close()
         proc.send_signal(signal.SIGINT)

@@ -41,11 +41,15 @@ def js_lights(lights: list[PointLight]) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def renderers(material):
-    """Headless renderers of the same material on the map and on the identity map."""
+    """Headless renderers of the same material on the map and on the identity map, compressed
+    and dense."""
     from btfquilt.render.context import shared_context
 
     ctx = shared_context()
+    dense = RenderMaterial.dense(material.btf, material.qmap)
     out = {
+        "dense-map": Renderer(dense, SIZE, ctx),
+        "dense-raw": Renderer(dense.remapped(None), SIZE, ctx),
         "map": Renderer(
             RenderMaterial.build(material.model, material.qmap, components=REALTIME_COMPONENTS),
             SIZE,
@@ -77,6 +81,7 @@ def reset(viewer, **s):
         "overlay": "none",
         "uvScale": 1.0,
         "rawSample": False,
+        "dense": False,
         "orbitLight": False,
         "continuous": False,
         "panel": False,
@@ -102,12 +107,15 @@ def test_the_canvas_is_not_blank(viewer):
 
 
 def test_the_shader_sources_are_the_renderers(viewer, material):
+    reset(viewer, dense=True)  # the dense form's program is built on first use
     src = viewer.page.evaluate("window.btfquilt.shaderSources()")
     defines = RenderMaterial.build(
         material.model, material.qmap, components=REALTIME_COMPONENTS
     ).defines
     assert src["vertex"] == shader_source("btf.vert", defines, WEBGL2)
     assert src["fragment"] == shader_source("btf.frag", defines, WEBGL2)
+    dense = RenderMaterial.dense(material.btf, material.qmap).defines
+    assert src["dense"]["fragment"] == shader_source("btf.frag", dense, WEBGL2)
 
 
 CASES = {
@@ -123,6 +131,12 @@ CASES = {
     ),
     "plane-raw-sample": dict(mesh="plane", camera=CAMERA, lights=[LIGHT], filter="full", uv=1.5,
                              raw=True),
+    "plane-dense": dict(mesh="plane", camera=CAMERA, lights=[LIGHT], filter="full", uv=2.5,
+                        dense=True),
+    "sphere-dense-raw-sample-two-lights": dict(
+        mesh="sphere", camera=Camera.orbit(-40, 20, 3.2), filter="bilinear", uv=1.5, raw=True,
+        lights=[LIGHT, PointLight((-1.5, 0.5, 1.0), 2.0, (1.0, 0.6, 0.3))], dense=True,
+    ),
 }  # fmt: skip
 
 
@@ -144,9 +158,10 @@ def test_a_frame_matches_the_headless_renderer(viewer, renderers, case, tmp_path
         tonemap=c.get("tonemap", "aces"),
         overlay=c.get("overlay", "none"),
         rawSample=c.get("raw", False),
+        dense=c.get("dense", False),
     )
     got = viewer.pixels()
-    r = renderers["raw" if c.get("raw") else "map"]
+    r = renderers[("dense-" if c.get("dense") else "") + ("raw" if c.get("raw") else "map")]
     # The raw sample is tiled at the map's texel size: the UV scale times map / sample size.
     scale = uv * (2.0 if c.get("raw") else 1.0)
     kw = dict(filter=c["filter"], exposure=c.get("exposure", 1.0), overlay=c.get("overlay", "none"),
@@ -156,6 +171,10 @@ def test_a_frame_matches_the_headless_renderer(viewer, renderers, case, tmp_path
     if mean > GOLDEN_MEAN or p99 > GOLDEN_P99:
         Image.fromarray(np.concatenate([got, want], axis=1)).save(tmp_path / "browser-desktop.png")
     assert mean <= GOLDEN_MEAN and p99 <= GOLDEN_P99, (mean, p99, tmp_path)
+    if case == "plane-dense":  # and the compressed frame from the dense one
+        compressed = renderers["map"].render(builtin(c["mesh"]), c["camera"], c["lights"], **kw)
+        mean, p99 = difference(got, compressed)
+        assert mean > GOLDEN_MEAN or p99 > GOLDEN_P99
     if case == "plane-full":  # the tolerance tells a light moved by 0.6 apart
         moved = PointLight((1.1, 1.5, 0.8), 3.0)
         other = r.render(builtin(c["mesh"]), c["camera"], [moved], **kw)
@@ -238,6 +257,10 @@ CONTROLS = {
     "quilting-map overlay": lambda p: p.check("#overlay-qmap"),
     "seam map": lambda p: p.check("#overlay-seams"),
     "raw sample": lambda p: p.check("#raw-sample"),
+    "dense sample": lambda p: (
+        p.check("#dense-sample"),
+        wait_until(p, "window.btfquilt.getState().dense"),
+    ),
     "filter": lambda p: p.select_option("#filter", "nearest"),
     "tone map": lambda p: p.select_option("#tonemap", "clip"),
     "exposure": lambda p: set_input(p, "#exposure", "1.5"),
@@ -308,7 +331,15 @@ def test_the_screenshot_button_downloads_the_frame(viewer, tmp_path):
 def test_the_information_panel(viewer, material):
     reset(viewer, panel=True)
     text = {k: viewer.page.text_content(f"#info-{k}") for k in
-            ("name", "directions", "ratio", "psnr", "qmap", "gpu", "size")}  # fmt: skip
+            ("name", "shown", "directions", "ratio", "psnr", "qmap", "gpu", "size")}  # fmt: skip
+    m = material.model.components.shape[0]
+    assert (
+        text["shown"] == f"compressed (texel-pca, {min(m, REALTIME_COMPONENTS)} of {m} components)"
+    )
+    assert "beetle.btf.zarr" in viewer.page.get_attribute("#dense-label", "title")
+    viewer.state(dense=True)
+    assert viewer.page.text_content("#info-shown") == "dense sample (uncompressed)"
+    viewer.state(dense=False)
     assert "beetle" in text["name"] and "16×16" in text["name"]
     assert text["directions"] == "81 views × 81 lights"
     assert f"{PSNR:.2f} dB" in text["psnr"]
@@ -349,6 +380,11 @@ def test_the_exported_folder_renders_the_same_from_a_static_server(browser, view
         page = open_page(browser, f"http://127.0.0.1:{httpd.server_address[1]}/")
         try:
             assert page.state()["mesh"] == "torus-knot"  # --mesh chose the first mesh
+            # Exported without a dense sample (the bundle records none): the toggle is off.
+            assert page.page.is_disabled("#dense-sample")
+            assert "--dense" in page.page.get_attribute("#dense-label", "title")
+            with pytest.raises(Exception, match="no dense sample"):
+                page.state(dense=True)
             reset(viewer, mesh="sphere", overlay="seams", uvScale=2.0)
             reset(page, mesh="sphere", overlay="seams", uvScale=2.0)
             assert np.array_equal(page.pixels(), viewer.pixels())

@@ -7,6 +7,7 @@ import contextlib
 import os
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -111,6 +112,8 @@ def _compress_to_bundle(
     report["seconds_compress"] = round(seconds, 3)
     report["seconds_evaluate"] = round(time.perf_counter() - t1, 3)
     metrics = {k: v for k, v in report.items() if k not in ("input",)}
+    if btf.path is not None:  # where the viewer finds the dense sample again
+        model = replace(model, provenance={**model.provenance, "input": str(btf.path.resolve())})
     path = save_bundle(model, out, force=force, extra={"metrics": metrics})
     report["output"] = str(path)
     report["output_bytes"] = store_bytes(Path(path))

@@ -14,6 +14,10 @@ derived. Two decode forms (see ``shaders/decode.glsl``):
 - **per view sample** (``paper``): K light coefficients per texel, view sample and channel, the
   paper's layout; a view stage without texel stage is expanded on the host (exact).
 
+:meth:`RenderMaterial.dense` lays out the dense sample itself instead (``DECODE_DENSE``): every
+(view, light) image as a tile of an atlas, read through the same map and interpolated among the
+enclosing measured views and lights, as :func:`~.reference.ground_truth` does.
+
 The texel PCA's components come ordered by energy, so the first ones are a level of detail:
 ``components`` keeps that many (:data:`REALTIME_COMPONENTS` by default in the renderer's
 front ends, fetches per pixel and light then 9 * 16 / 4 = 36; on the demo material the first 15
@@ -31,26 +35,41 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..btf import BTF
 from ..compress.model import CompressedBTF
 from ..compress.quantize import dequantize
 from ..directions import DirectionSet, square_to_hemisphere
 from ..errors import BtfquiltError
 from ..synth.quilting_map import QuiltingMap
 
-__all__ = ["MAX_LIGHTS", "REALTIME_COMPONENTS", "RenderMaterial", "Texture", "identity_map"]
+__all__ = [
+    "DENSE_MAX_BYTES",
+    "MAX_LIGHTS",
+    "REALTIME_COMPONENTS",
+    "RenderMaterial",
+    "Texture",
+    "dense_layout",
+    "identity_map",
+]
 
 MAX_LIGHTS = 4
 REALTIME_COMPONENTS = 15  # with the mean's constant, 16 channels: 4 RGBA layers
 VIEW_FACES_RES = 128
+F32 = NDArray[np.float32]
 MAX_LAYERS = 2048  # GL_MAX_ARRAY_TEXTURE_LAYERS on Mesa and ANGLE
+#: The dense form's upload limit (a browser tab's GPU memory is the bound, not GL's).
+DENSE_MAX_BYTES = 256 << 20
+# What WebGL2 guarantees everywhere: MAX_TEXTURE_SIZE >= 2048, MAX_ARRAY_TEXTURE_LAYERS >= 256.
+_ATLAS_SIZE = 2048
+_ATLAS_LAYERS = 256
 
 
 @dataclass(eq=False)
 class Texture:
     """One texture: ``levels[0]`` is (layers, rows, cols, channels) for arrays, else
     (rows, cols, channels); ``levels[1:]`` its mip levels. ``format``: ``rgba8`` (normalized),
-    ``rgba16f``, ``rg16ui``, ``rgba16ui``; ``filter``: ``nearest``, ``linear``, ``trilinear``;
-    ``wrap``: ``clamp`` or ``repeat``."""
+    ``rgba16f``, ``rgb16f``, ``rg16ui``, ``rgba16ui``; ``filter``: ``nearest``, ``linear``,
+    ``trilinear``; ``wrap``: ``clamp`` or ``repeat``."""
 
     levels: list[NDArray[Any]]
     format: str
@@ -73,7 +92,8 @@ def identity_map(size: tuple[int, int]) -> QuiltingMap:
 
 def view_faces(views: DirectionSet, res: int = VIEW_FACES_RES) -> NDArray[np.uint16]:
     """Per cell of the equal-area square (row = the square's v), the 3 vertices of the face of
-    the view triangulation that holds the cell centre (index ``len(views)``: the ghost)."""
+    the triangulation of ``views`` (or of lights) that holds the cell centre (index
+    ``len(views)``: the ghost)."""
     faces, inv = views._triangles
     c = (np.arange(res) + 0.5) / res
     u, v = np.meshgrid(c, c)
@@ -106,10 +126,11 @@ class RenderMaterial:
     """Textures, uniforms and defines of one material and Quilting Map (see the module doc).
 
     ``sample_data`` is the per-texel data of the sample as the shader dequantizes it,
-    (H*W, layers*4) float32: the CPU reference and the mip chain use it.
+    (H*W, layers*4) float32: the CPU reference and the mip chain use it (empty for the dense
+    form, whose ``model`` is None: the reference reads its atlas texture).
     """
 
-    model: CompressedBTF
+    model: CompressedBTF | None
     qmap: QuiltingMap
     defines: dict[str, int]
     textures: dict[str, Texture]
@@ -121,6 +142,10 @@ class RenderMaterial:
     @property
     def pca(self) -> bool:
         return bool(self.defines["DECODE_PCA"])
+
+    @property
+    def is_dense(self) -> bool:
+        return bool(self.defines["DECODE_DENSE"])
 
     @classmethod
     def build(
@@ -147,12 +172,7 @@ class RenderMaterial:
                 scale=model.scale[:k],
                 components=full[:k],
             )
-        qmap = identity_map((h, w)) if qmap is None else qmap
-        if qmap.sample_shape != (h, w):
-            raise BtfquiltError(
-                f"the Quilting Map indexes a {qmap.sample_shape} sample, the material is {h}x{w}",
-                field="quilting_map",
-            )
+        qmap = _check_map(qmap, (h, w))
         if not 2 <= light_table_res <= 256:
             raise BtfquiltError("expected 2 to 256", field="light_table_res")
         v = len(model.views)
@@ -160,16 +180,13 @@ class RenderMaterial:
         defines = {
             "VIEW_COUNT": v,
             "MAX_LIGHTS": MAX_LIGHTS,
+            "DECODE_DENSE": 0,
             "TRANSFER_SRGB": int(model.config.transfer == "srgb"),
             "LIGHT_ORDER": basis.order,
             "BASIS_HSH": int(basis.kind == "hsh"),
         }
-        ghost = np.array([[0.0, 0.0, -1.0]])
-        uniforms = {"u_view_dirs": np.vstack([model.views.vectors, ghost]).astype(np.float32)}
-        textures = {
-            "u_view_faces": Texture([view_faces(model.views)], "rgba16ui", False),
-            "u_qmap": Texture([np.ascontiguousarray(qmap.indices)], "rg16ui", False, wrap="repeat"),
-        }
+        uniforms = {"u_view_dirs": _dirs(model.views)}
+        textures = _map_textures(model.views, qmap)
         if model.components is not None:
             sample, sample_data = cls._pca(model, light_table_res, defines, uniforms, textures)
         else:
@@ -193,12 +210,91 @@ class RenderMaterial:
             "components": None if full is None else [layers_pca(model), int(full.shape[0])],
             "sample": [h, w],
             "output": list(qmap.size),
-            "gpu_bytes": {k: t.nbytes for k, t in textures.items()},
-            "gpu_bytes_total": sum(t.nbytes for t in textures.values()),
+            **_gpu_bytes(textures),
             "dense_bytes_float16": v * len(model.lights) * h * w * 3 * 2,
             "dense_output_bytes_float16": v * len(model.lights) * qmap.size[0] * qmap.size[1] * 6,
         }
         return mat
+
+    @classmethod
+    def dense(
+        cls, btf: BTF, qmap: QuiltingMap | None = None, *, max_bytes: int = DENSE_MAX_BYTES
+    ) -> RenderMaterial:
+        """Lay the dense sample ``btf`` out for the shaders (``DECODE_DENSE``) with ``qmap``
+        (default: the identity map): each (view v, light l) image is tile ``v L + l`` of an
+        atlas of 2D array layers within WebGL2's guaranteed sizes, half floats.
+
+        Half floats rather than 8-bit sRGB: the values are radiance, not bounded by 1
+        (highlights), and 11 mantissa bits keep the dense image within float16 rounding of the
+        store (exact for a float16 store), so the toggle shows the compression error alone.
+        Level 0 only: the dense form has no mips (minified, it aliases as bilinear does).
+
+        Raises
+        ------
+        BtfquiltError
+            If the upload would exceed ``max_bytes`` or the atlas would not fit WebGL2.
+        """
+        v, nl, h, w, _ = btf.shape
+        qmap = _check_map(qmap, (h, w))
+        cols, rows, layers = dense_layout(btf.shape, max_bytes, btf.path)
+        atlas = np.zeros((layers, rows * h, cols * w, 3), np.float16)
+        tiles = atlas.reshape(layers, rows, h, cols, w, 3)  # a view of the same memory
+        for vi, block in btf.iter_views():  # one view in memory at a time
+            layer, t = np.divmod(np.arange(vi * nl, (vi + 1) * nl), rows * cols)
+            tiles[layer, t // cols, :, t % cols] = block
+        textures = _map_textures(btf.views, qmap)
+        textures["u_light_faces"] = Texture([view_faces(btf.lights)], "rgba16ui", False)
+        textures["u_dense"] = Texture([atlas], "rgb16f", True)
+        defines = {
+            "VIEW_COUNT": v,
+            "LIGHT_COUNT": nl,
+            "MAX_LIGHTS": MAX_LIGHTS,
+            "DECODE_DENSE": 1,
+            "DECODE_PCA": 0,
+            "TRANSFER_SRGB": 0,  # the sample is linear
+            "SAMPLE_ROWS": h,
+            "SAMPLE_COLS": w,
+            "DENSE_TILES_X": cols,
+            "DENSE_TILES_Y": rows,
+        }
+        uniforms = {
+            "u_view_dirs": _dirs(btf.views),
+            "u_light_dirs": _dirs(btf.lights),
+            "u_mip_first": np.array(1.0, np.float32),  # no mips: level 0 throughout
+        }
+        empty = np.zeros((h * w, 0), np.float32)
+        mat = cls(None, qmap, defines, textures, uniforms, empty, 1)
+        mat.info = {
+            "name": btf.name,
+            "form": "dense",
+            "components": None,
+            "sample": [h, w],
+            "output": list(qmap.size),
+            **_gpu_bytes(textures),
+            "source": None if btf.path is None else btf.path.name,
+        }
+        return mat
+
+    def remapped(self, qmap: QuiltingMap | None) -> RenderMaterial:
+        """The dense form on another Quilting Map (default: the identity map), sharing the
+        atlas (a compressed form's mips follow its map: build it again instead)."""
+        if not self.is_dense:
+            raise BtfquiltError("only the dense form is remapped", field="form")
+        qmap = _check_map(qmap, self.qmap.sample_shape)
+        textures = {**self.textures, "u_qmap": _qmap_texture(qmap)}
+        info = {**self.info, "output": list(qmap.size), **_gpu_bytes(textures)}
+        return replace(self, qmap=qmap, textures=textures, info=info)
+
+    def dense_texels(self, images: NDArray[np.intp], texels: NDArray[np.intp]) -> F32:
+        """The dense form's values (..., 3) of images ``v L + l`` at flat sample texels, read
+        from the atlas as ``dense_taps`` in ``decode.glsl`` does."""
+        atlas = self.textures["u_dense"].levels[0]
+        d = self.defines
+        h, w = d["SAMPLE_ROWS"], d["SAMPLE_COLS"]
+        cols = d["DENSE_TILES_X"]
+        layer, t = np.divmod(images, cols * d["DENSE_TILES_Y"])
+        r, c = np.divmod(texels, w)
+        return atlas[layer, (t // cols) * h + r, (t % cols) * w + c].astype(np.float32)
 
     @staticmethod
     def _pca(
@@ -273,6 +369,75 @@ class RenderMaterial:
         v = self.defines["VIEW_COUNT"]
         t = lt.reshape(v, 3, res, g, res, 4).transpose(0, 1, 2, 4, 3, 5)
         return t.reshape(v, 3, res, res, 4 * g).astype(np.float32)
+
+
+def _check_map(qmap: QuiltingMap | None, size: tuple[int, int]) -> QuiltingMap:
+    """``qmap``, or the identity map, checked to index a sample of ``size``."""
+    qmap = identity_map(size) if qmap is None else qmap
+    if qmap.sample_shape != size:
+        raise BtfquiltError(
+            f"the Quilting Map indexes a {qmap.sample_shape} sample, the material is "
+            f"{size[0]}x{size[1]}",
+            field="quilting_map",
+        )
+    return qmap
+
+
+def _dirs(dirs: DirectionSet) -> F32:
+    """The directions, then the ghost (0, 0, -1) that closes the triangulation."""
+    return np.vstack([dirs.vectors, [[0.0, 0.0, -1.0]]]).astype(np.float32)
+
+
+def _gpu_bytes(textures: dict[str, Texture]) -> dict[str, Any]:
+    sizes = {k: t.nbytes for k, t in textures.items()}
+    return {"gpu_bytes": sizes, "gpu_bytes_total": sum(sizes.values())}
+
+
+def _qmap_texture(qmap: QuiltingMap) -> Texture:
+    return Texture([np.ascontiguousarray(qmap.indices)], "rg16ui", False, wrap="repeat")
+
+
+def _map_textures(views: DirectionSet, qmap: QuiltingMap) -> dict[str, Texture]:
+    """The textures of every form: the view faces and the Quilting Map."""
+    return {
+        "u_view_faces": Texture([view_faces(views)], "rgba16ui", False),
+        "u_qmap": _qmap_texture(qmap),
+    }
+
+
+def dense_layout(
+    shape: tuple[int, ...], max_bytes: int = DENSE_MAX_BYTES, path: Any = None
+) -> tuple[int, int, int]:
+    """The atlas of the dense form of a (V, L, H, W, 3) sample: (tiles per row, tile rows, layers)
+    within WebGL2's guaranteed sizes.
+
+    Raises
+    ------
+    BtfquiltError
+        If it does not fit those sizes or its upload would exceed ``max_bytes``.
+    """
+    v, nl, h, w = shape[:4]
+    if h > _ATLAS_SIZE or w > _ATLAS_SIZE:
+        raise BtfquiltError(
+            f"a {h}x{w} sample exceeds the {_ATLAS_SIZE}-texel textures every WebGL2 has",
+            path=path,
+            field="data",
+        )
+    n = v * nl
+    cols = min(n, _ATLAS_SIZE // w)
+    layers = -(-n // (cols * (_ATLAS_SIZE // h)))
+    per_layer = -(-n // layers)  # spread evenly: no layer of mostly padding
+    rows = -(-per_layer // cols)
+    nbytes = layers * rows * h * cols * w * 3 * 2
+    if nbytes > max_bytes or layers > _ATLAS_LAYERS:
+        raise BtfquiltError(
+            f"the dense sample ({v} views x {nl} lights x {h}x{w} texels) would upload "
+            f"{nbytes / 2**20:.0f} MiB of half floats, more than the limit of "
+            f"{max_bytes / 2**20:.0f} MiB for a browser; use a crop or fewer directions",
+            path=path,
+            field="data",
+        )
+    return cols, rows, layers
 
 
 def _mip_chain(

@@ -20,7 +20,16 @@ from ..directions import hemisphere_to_square
 from ..synth.quilting_map import QuiltingMap
 from .material import RenderMaterial
 
-__all__ = ["Taps", "display", "evaluate", "ground_truth", "radiance", "view_weights"]
+__all__ = [
+    "Taps",
+    "display",
+    "evaluate",
+    "evaluate_dense",
+    "ground_truth",
+    "light_weights",
+    "radiance",
+    "view_weights",
+]
 
 F32 = NDArray[np.float32]
 FILTERS = {"nearest": 0, "bilinear": 1, "full": 2}
@@ -32,15 +41,18 @@ def _unit(v: ArrayLike) -> NDArray[np.float64]:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-30)
 
 
-def view_weights(mat: RenderMaterial, view: ArrayLike) -> tuple[NDArray[np.intp], F32]:
-    """``views.glsl``: enclosing view samples (n, 3) and their weights (n, 3)."""
-    d = _unit(view).reshape(-1, 3)
-    faces = mat.textures["u_view_faces"].levels[0]
-    res = faces.shape[0]
+def _face_weights(
+    mat: RenderMaterial, faces: str, dirs: str, count: int, d: ArrayLike
+) -> tuple[NDArray[np.intp], F32]:
+    """``views.glsl``: the face of table ``faces`` around each direction (n, 3), and the
+    barycentric weights (n, 3) in it among ``dirs``, the ghost ``count`` dropped."""
+    d = _unit(d).reshape(-1, 3)
+    table = mat.textures[faces].levels[0]
+    res = table.shape[0]
     cell = np.clip((hemisphere_to_square(d) * res).astype(np.intp), 0, res - 1)
-    idx = faces[cell[:, 1], cell[:, 0], :3].astype(np.intp)
-    dirs = mat.uniforms["u_view_dirs"].astype(np.float64)
-    a, b, c = dirs[idx[:, 0]], dirs[idx[:, 1]], dirs[idx[:, 2]]
+    idx = table[cell[:, 1], cell[:, 0], :3].astype(np.intp)
+    vecs = mat.uniforms[dirs].astype(np.float64)
+    a, b, c = vecs[idx[:, 0]], vecs[idx[:, 1]], vecs[idx[:, 2]]
     det = np.einsum("ni,ni->n", a, np.cross(b, c))
     w = (
         np.stack(
@@ -53,10 +65,19 @@ def view_weights(mat: RenderMaterial, view: ArrayLike) -> tuple[NDArray[np.intp]
         )
         / det[:, None]
     )
-    v = mat.defines["VIEW_COUNT"]
-    w = np.maximum(w, 0.0) * (idx != v)
+    w = np.maximum(w, 0.0) * (idx != count)
     w /= np.maximum(w.sum(axis=1, keepdims=True), 1e-20)
-    return np.minimum(idx, v - 1), w.astype(np.float32)
+    return np.minimum(idx, count - 1), w.astype(np.float32)
+
+
+def view_weights(mat: RenderMaterial, view: ArrayLike) -> tuple[NDArray[np.intp], F32]:
+    """``views.glsl``: enclosing view samples (n, 3) and their weights (n, 3)."""
+    return _face_weights(mat, "u_view_faces", "u_view_dirs", mat.defines["VIEW_COUNT"], view)
+
+
+def light_weights(mat: RenderMaterial, light: ArrayLike) -> tuple[NDArray[np.intp], F32]:
+    """``decode.glsl`` (dense form): enclosing light samples (n, 3) and their weights (n, 3)."""
+    return _face_weights(mat, "u_light_faces", "u_light_dirs", mat.defines["LIGHT_COUNT"], light)
 
 
 @dataclass
@@ -75,7 +96,7 @@ class Taps:
         lod = np.asarray(lod, dtype=np.float64).reshape(-1)
         qm = mat.qmap.indices
         ho, wo = qm.shape[:2]
-        ws = mat.model.size[1]
+        ws = mat.qmap.sample_shape[1]
 
         def lookup(x: NDArray[np.intp], y: NDArray[np.intp]) -> NDArray[np.intp]:
             rc = qm[np.mod(y, ho), np.mod(x, wo)].astype(np.intp)
@@ -185,6 +206,7 @@ def evaluate(mat: RenderMaterial, data: F32, view: ArrayLike, light: ArrayLike) 
             d = _light_table(table, vi[:, i], ld)  # (n, 3, ch)
             e += vw[:, i : i + 1] * np.einsum("nch,nh->nc", d, data)
     else:
+        assert mat.model is not None
         g = mat.defines["VIEW_LAYERS"]
         k = mat.model.basis.count
         y = mat.model.basis(ld).astype(np.float32)  # (n, K)
@@ -193,6 +215,22 @@ def evaluate(mat: RenderMaterial, data: F32, view: ArrayLike, light: ArrayLike) 
             xv = x[np.arange(len(vi)), vi[:, i]]  # (n, K, 3)
             e += vw[:, i : i + 1] * np.einsum("nk,nkc->nc", y, xv)
     return _decode_transfer(mat, e)
+
+
+def evaluate_dense(mat: RenderMaterial, taps: Taps, view: ArrayLike, light: ArrayLike) -> F32:
+    """``decode.glsl`` (``DECODE_DENSE``): the dense sample (n, 3) at level 0 of ``taps``,
+    interpolated among the enclosing view and light samples (3 x 3 images)."""
+    vi, vw = view_weights(mat, view)
+    li, lw = light_weights(mat, light)
+    nl = mat.defines["LIGHT_COUNT"]
+    # (n, taps, 3) per image, weighted by the taps: the shader's dense_taps.
+    out = np.zeros((len(vi), 3), np.float32)
+    for i in range(3):
+        for j in range(3):
+            img = mat.dense_texels((vi[:, i] * nl + li[:, j])[:, None], taps.texels)
+            v = np.einsum("nt,ntc->nc", taps.weights, img)
+            out += (vw[:, i] * lw[:, j])[:, None] * v
+    return out
 
 
 def radiance(
@@ -207,13 +245,18 @@ def radiance(
     """``btf.frag`` up to the display transform: linear radiance (n, 3) at points with
     tangent-space view vectors (n, 3), vectors to the lights (n, L, 3) and light colours times
     intensities (L, 3)."""
-    data = Taps.at(mat, st, lod, filter).data(mat)
-    lt = np.asarray(light_ts, dtype=np.float64).reshape(len(data), -1, 3)
+    taps = Taps.at(mat, st, lod, filter)
+    data = None if mat.is_dense else taps.data(mat)
+    lt = np.asarray(light_ts, dtype=np.float64).reshape(len(taps.texels), -1, 3)
     col = np.asarray(light_color, dtype=np.float32).reshape(-1, 3)
-    out = np.zeros((len(data), 3), np.float32)
+    out = np.zeros((len(lt), 3), np.float32)
     for li in range(lt.shape[1]):
         vec = lt[:, li]
-        e = evaluate(mat, data, view_ts, vec)
+        e = (
+            evaluate_dense(mat, taps, view_ts, vec)
+            if data is None
+            else evaluate(mat, data, view_ts, vec)
+        )
         up = (vec[:, 2] > 0)[:, None]
         out += np.where(up, col[li] * e / np.einsum("ni,ni->n", vec, vec)[:, None], 0.0)
     return out

@@ -26,7 +26,8 @@ __all__ = ["OUTPUTS", "OVERLAYS", "Renderer"]
 
 OUTPUTS = {"display": 0, "linear": 1, "st": 2, "view": 3, "light": 4}
 OVERLAYS = {"none": 0, "quilting-map": 1, "seams": 2}
-_DTYPES = {"rgba8": ("f1", 4), "rgba16f": ("f2", 4), "rg16ui": ("u2", 2), "rgba16ui": ("u2", 4)}
+_DTYPES = {"rgba8": ("f1", 4), "rgba16f": ("f2", 4), "rgb16f": ("f2", 3), "rg16ui": ("u2", 2),
+           "rgba16ui": ("u2", 4)}  # fmt: skip
 
 
 def _upload(ctx: moderngl.Context, t: Texture) -> Any:

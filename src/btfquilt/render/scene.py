@@ -12,23 +12,35 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..btf import BTF
+from ..compress.model import CompressedBTF
+from ..errors import BtfquiltError
 from ..synth.quilting_map import QuiltingMap
 from .camera import Camera, PointLight, orbit_light
-from .material import REALTIME_COMPONENTS, RenderMaterial
+from .material import REALTIME_COMPONENTS, RenderMaterial, dense_layout
 from .mesh import Mesh
 from .renderer import Renderer
 
-__all__ = ["default_camera", "default_lights", "load_material", "turntable_frames"]
+__all__ = [
+    "default_camera",
+    "default_lights",
+    "load_material",
+    "open_dense",
+    "recorded_dense",
+    "turntable_frames",
+]
 
 
 def load_material(
     bundle: str | os.PathLike[str],
     qmap: str | os.PathLike[str] | QuiltingMap | None = None,
     components: int | None = REALTIME_COMPONENTS,
+    dense: str | os.PathLike[str] | None = None,
 ) -> RenderMaterial:
     """The bundle's material with ``qmap`` (a ``.qmap.npz`` path or a map), else the map stored
     in the bundle, else the identity map (the raw sample, tiled); the first ``components``
-    texel components (None: all)."""
+    texel components (None: all). With ``dense`` (the bundle's sample, a ``.btf.zarr``): that
+    sample itself, uncompressed, on the same map (:meth:`RenderMaterial.dense`)."""
     from ..compress import bundle as bundle_io
 
     model = bundle_io.load_bundle(bundle)
@@ -36,7 +48,55 @@ def load_material(
         qmap = bundle_io.load_quilting_map(bundle)
     if qmap is not None and not isinstance(qmap, QuiltingMap):
         qmap = QuiltingMap.load(qmap)
+    if dense is not None:
+        return RenderMaterial.dense(open_dense(dense, model), qmap)
     return RenderMaterial.build(model, qmap, components=components)
+
+
+def open_dense(store: str | os.PathLike[str], model: CompressedBTF) -> BTF:
+    """The dense sample ``store`` of the compressed ``model``, checked to match it (size,
+    direction counts and directions) and to fit the dense form's upload limit.
+
+    Raises
+    ------
+    BtfquiltError
+        Naming the store, the field and what the bundle expects.
+    """
+    from ..btf import open_btf
+
+    btf = open_btf(store)
+    _v, _l, h, w, _ = btf.shape
+    if (h, w) != tuple(model.size):
+        raise BtfquiltError(
+            f"the sample is {h}x{w} texels, the bundle's is {model.size[0]}x{model.size[1]}",
+            path=store,
+            field="data",
+        )
+    for name, got, want in (
+        ("views", btf.views, model.views),
+        ("lights", btf.lights, model.lights),
+    ):
+        if len(got) != len(want):
+            raise BtfquiltError(
+                f"{len(got)} directions, the bundle has {len(want)} ({want.name})",
+                path=store,
+                field=name,
+            )
+        if got != want:
+            raise BtfquiltError(
+                f"the directions differ from the bundle's ({want.name})", path=store, field=name
+            )
+    dense_layout(btf.shape, path=store)
+    return btf
+
+
+def recorded_dense(model: CompressedBTF) -> Path | None:
+    """The store the bundle was compressed from (``provenance.input``), where it still exists."""
+    src = model.provenance.get("input")
+    if not isinstance(src, str) or not src:
+        return None
+    path = Path(src)
+    return path if path.is_dir() else None
 
 
 def default_camera(mesh: Mesh, azimuth: float = 30.0, elevation: float = 25.0) -> Camera:

@@ -31,17 +31,18 @@ def run_view(
     port: int = 0,
     open_browser: bool = True,
     out: TextIO | None = None,
+    dense: str | None = None,
 ) -> dict[str, Any]:
     """Build the render package in a temporary folder, serve it on 127.0.0.1 until Ctrl-C.
 
     Raises
     ------
     BtfquiltError
-        For a missing or invalid bundle, Quilting Map or mesh, or a port that cannot be had
-        (before anything is served).
+        For a missing or invalid bundle, Quilting Map, mesh or dense sample, or a port that
+        cannot be had (before anything is served).
     """
     out = out or sys.stdout
-    inputs = load_inputs(bundle, qmap, mesh)
+    inputs = load_inputs(bundle, qmap, mesh, dense)
     with tempfile.TemporaryDirectory(prefix="btfquilt-view-") as tmp:
         write_package_of(Path(tmp), inputs)
         server = ViewerServer(tmp, port=port)
@@ -62,7 +63,13 @@ def run_view(
 
 
 def run_export(
-    out: str, bundle: str, *, qmap: str | None = None, mesh: str | None = None, force: bool = False
+    out: str,
+    bundle: str,
+    *,
+    qmap: str | None = None,
+    mesh: str | None = None,
+    force: bool = False,
+    dense: str | None = None,
 ) -> dict[str, Any]:
     """:func:`.export.export_html`."""
-    return export_html(out, bundle, qmap=qmap, mesh=mesh, force=force)
+    return export_html(out, bundle, qmap=qmap, mesh=mesh, force=force, dense=dense)

@@ -19,11 +19,12 @@ def export_html(
     qmap: str | os.PathLike[str] | None = None,
     mesh: str | os.PathLike[str] | None = None,
     force: bool = False,
+    dense: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Write the page, its modules, the shaders and the render package into the folder ``out``.
 
     Atomic: the folder appears complete or not at all; an existing one is replaced only with
-    ``force``. See :func:`.site.load_inputs` for ``qmap`` and ``mesh``.
+    ``force``. See :func:`.site.load_inputs` for ``qmap``, ``mesh`` and ``dense``.
 
     Returns
     -------
@@ -31,7 +32,7 @@ def export_html(
         A summary: the folder, its files and bytes, the material and its Quilting Map.
     """
     out = check_output(out, force)
-    inputs = load_inputs(bundle, qmap, mesh)
+    inputs = load_inputs(bundle, qmap, mesh, dense)
     with atomic_dir(out, force) as tmp:
         doc = write_site(tmp, inputs)
     files = [p for p in Path(out).rglob("*") if p.is_file()]
@@ -40,6 +41,7 @@ def export_html(
         "index": str(Path(out) / "index.html"),
         "material": doc["info"]["name"],
         "quilting_map": doc["info"]["quilting_map"],
+        "dense": doc["info"]["dense"],
         "meshes": [m["name"] for m in doc["meshes"]],
         "files": len(files),
         "bytes": sum(p.stat().st_size for p in files),

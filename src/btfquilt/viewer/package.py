@@ -7,12 +7,15 @@ A folder (format ``btfquilt-render-package``, version :data:`PACKAGE_VERSION`, s
     u_NAME.bin                 one raw little-endian file per texture: levels[0] of
                                RenderMaterial.textures[u_NAME] (C order, no header)
     raw-u_NAME.bin             the textures that differ under the identity map (raw sample)
+    dense-u_NAME.bin           the dense sample's textures (its own program), where packaged
+    dense-raw-u_NAME.bin       and those that differ under the identity map
     meshes/NAME.json           a mesh: counts, the vertex layout, bounds, its two files
     meshes/NAME.vertices.bin   Mesh.interleaved(): float32, position | normal | tangent | uv
     meshes/NAME.indices.bin    uint32 triangle indices
 
-Only level 0 of a texture is written: the renderer uploads ``levels[0]`` and lets GL build the
-mip chain (``generateMipmap``) for ``trilinear`` ones, and so does the page.
+A texture that several forms or variants share is written once. Only level 0 of a texture is
+written: the renderer uploads ``levels[0]`` and lets GL build the mip chain
+(``generateMipmap``) for ``trilinear`` ones, and so does the page.
 """
 
 from __future__ import annotations
@@ -44,8 +47,8 @@ __all__ = [
 PACKAGE_FORMAT = "btfquilt-render-package"
 PACKAGE_VERSION = 1
 #: Per texture format: the little-endian dtype of its file and its channels.
-TEXTURE_FORMATS = {"rgba8": ("u1", 4), "rgba16f": ("<f2", 4), "rg16ui": ("<u2", 2),
-                   "rgba16ui": ("<u2", 4)}  # fmt: skip
+TEXTURE_FORMATS = {"rgba8": ("u1", 4), "rgba16f": ("<f2", 4), "rgb16f": ("<f2", 3),
+                   "rg16ui": ("<u2", 2), "rgba16ui": ("<u2", 4)}  # fmt: skip
 _SIZES = (3, 3, 4, 2)  # floats of each vertex attribute, in VERTEX_ATTRIBUTES order
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
@@ -122,12 +125,48 @@ def _same(a: Texture, b: Texture) -> bool:
     )
 
 
+class _Files:
+    """The texture files of a package: one per distinct texture, shared by the forms and
+    variants that hold the same one."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.written: list[tuple[Texture, dict[str, Any]]] = []
+
+    def spec(self, name: str, t: Texture, prefix: str = "") -> dict[str, Any]:
+        for u, spec in self.written:
+            if _same(t, u):
+                return spec
+        data = texture_bytes(t)
+        file = f"{prefix}{name}.bin"
+        (self.out / file).write_bytes(data)
+        spec = _texture_spec(t, file, data)
+        self.written.append((t, spec))
+        return spec
+
+    def variant(self, prefix: str, mat: RenderMaterial, base: RenderMaterial) -> dict[str, Any]:
+        """The textures and uniforms of ``mat`` that differ from ``base``'s."""
+        return {
+            "textures": {
+                name: self.spec(name, t, prefix)
+                for name, t in mat.textures.items()
+                if not _same(t, base.textures[name])
+            },
+            "uniforms": {
+                k: _uniform(v)
+                for k, v in mat.uniforms.items()
+                if not np.array_equal(v, base.uniforms[k])
+            },
+        }
+
+
 def write_package(
     out: str | Path,
     material: RenderMaterial,
     meshes: Mapping[str, Mesh],
     *,
     raw: RenderMaterial | None = None,
+    dense: RenderMaterial | None = None,
     initial_mesh: str | None = None,
     info: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
@@ -142,6 +181,10 @@ def write_package(
     raw : RenderMaterial, optional
         The same model on the identity map (the raw sample, tiled): its textures and uniforms
         that differ are written as the ``raw`` variant.
+    dense : RenderMaterial, optional
+        The dense sample on the same map (``RenderMaterial.dense(btf, qmap)``): written as the
+        ``dense`` variant, a program of its own (with its own ``raw`` variant when ``raw`` is
+        given).
     initial_mesh : str, optional
         The mesh shown first (default: the first).
     info : mapping, optional
@@ -158,34 +201,30 @@ def write_package(
     initial = initial_mesh if initial_mesh is not None else next(iter(meshes))
     if initial not in meshes:
         raise BtfquiltError(f"{initial!r} is not one of {list(meshes)}", field="mesh")
-    textures: dict[str, Any] = {}
-    for name, t in material.textures.items():
-        data = texture_bytes(t)
-        (out / f"{name}.bin").write_bytes(data)
-        textures[name] = _texture_spec(t, f"{name}.bin", data)
+    files = _Files(out)
+    textures = {name: files.spec(name, t) for name, t in material.textures.items()}
     variants: dict[str, Any] = {}
     if raw is not None:
         if raw.defines != material.defines or set(raw.textures) != set(material.textures):
             raise BtfquiltError("the raw material is not the same model", field="raw")
-        vt: dict[str, Any] = {}
-        for name, t in raw.textures.items():
-            if not _same(t, material.textures[name]):
-                data = texture_bytes(t)
-                (out / f"raw-{name}.bin").write_bytes(data)
-                vt[name] = _texture_spec(t, f"raw-{name}.bin", data)
-        vu = {
-            k: _uniform(v)
-            for k, v in raw.uniforms.items()
-            if not np.array_equal(v, material.uniforms[k])
-        }
         (hq, wq), (hr, wr) = material.qmap.size, raw.qmap.size
         variants["raw"] = {
-            "textures": vt,
-            "uniforms": vu,
+            **files.variant("raw-", raw, material),
             # The UV scale that keeps texels the size they have on the Quilting Map.
             "uv_scale": [wq / wr, hq / hr],
             "info": {"output": list(raw.qmap.size), "gpu_bytes_total": raw.info["gpu_bytes_total"]},
         }
+    if dense is not None:
+        if not dense.is_dense or not np.array_equal(dense.qmap.indices, material.qmap.indices):
+            raise BtfquiltError("expected the dense form on the same Quilting Map", field="dense")
+        variants["dense"] = {
+            "defines": dict(dense.defines),
+            "uniforms": {k: _uniform(v) for k, v in dense.uniforms.items()},
+            "textures": {name: files.spec(name, t, "dense-") for name, t in dense.textures.items()},
+            "info": dense.info,
+        }
+        if raw is not None:
+            variants["dense"]["raw"] = files.variant("dense-raw-", dense.remapped(raw.qmap), dense)
     mesh_dir = out / "meshes"
     mesh_dir.mkdir(exist_ok=True)
     mesh_list = []

@@ -18,10 +18,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..btf import BTF
+from ..compress.model import CompressedBTF
 from ..errors import BtfquiltError
 from ..render import glsl
 from ..render.material import REALTIME_COMPONENTS, RenderMaterial
 from ..render.mesh import BUILTIN_MESHES, Mesh, builtin, get_mesh
+from ..render.scene import open_dense, recorded_dense
 from ..synth.quilting_map import QuiltingMap
 from .package import write_package
 
@@ -44,6 +47,7 @@ class Inputs:
     meshes: dict[str, Mesh]
     initial_mesh: str
     info: dict[str, Any] = field(default_factory=dict)
+    dense: BTF | None = None  # the dense sample, where available
 
 
 def _bundle_qmap(path: Path) -> QuiltingMap | None:
@@ -74,17 +78,20 @@ def load_inputs(
     bundle: str | os.PathLike[str],
     qmap: str | os.PathLike[str] | None = None,
     mesh: str | os.PathLike[str] | None = None,
+    dense: str | os.PathLike[str] | None = None,
 ) -> Inputs:
-    """Open the bundle, the Quilting Map and the meshes, validating them.
+    """Open the bundle, the Quilting Map, the meshes and the dense sample, validating them.
 
     The Quilting Map: ``qmap`` when given, else the bundle's own (when the bundle format holds
     one), else the identity map (the raw sample). ``mesh``: a built-in name or a mesh file,
-    shown first (default 'plane'); the built-ins are always offered.
+    shown first (default 'plane'); the built-ins are always offered. The dense sample (for the
+    page's toggle): ``dense`` when given, else the store the bundle records as its input
+    (``provenance.input``) where it exists, matches and fits, else none.
 
     Raises
     ------
     BtfquiltError
-        For a missing or invalid bundle, Quilting Map or mesh file.
+        For a missing or invalid bundle, Quilting Map, mesh file or ``dense`` store.
     """
     from ..btf import store_bytes
     from ..compress import load_bundle
@@ -115,9 +122,10 @@ def load_inputs(
     else:
         meshes[CUSTOM_MESH] = get_mesh(spec)
         initial = CUSTOM_MESH
+    sample, dense_info = _dense(model, dense)
     metrics = _metrics(path)
     h, w = model.size
-    dense = _number(metrics.get("input_bytes_dense_8bit")) or float(
+    dense_bytes = _number(metrics.get("input_bytes_dense_8bit")) or float(
         len(model.views) * len(model.lights) * h * w * 3
     )
     on_disk = store_bytes(path)
@@ -132,7 +140,7 @@ def load_inputs(
         "light_set": model.lights.name,
         "model": {k: v for k, v in model.config.as_dict().items() if k in _MODEL_KEYS},
         "bundle_bytes": on_disk,
-        "ratio": round(dense / max(on_disk, 1), 2),
+        "ratio": round(dense_bytes / max(on_disk, 1), 2),
         "psnr": _number(metrics.get("psnr")),
         "psnr_heldout": _number(metrics.get("psnr_heldout")),
         "quilting_map": {
@@ -140,8 +148,27 @@ def load_inputs(
             "size": list(qm.size) if qm is not None else [h, w],
             **map_meta,
         },
+        "dense": dense_info,
     }
-    return Inputs(model, qm, source, meshes, initial, info)
+    return Inputs(model, qm, source, meshes, initial, info, sample)
+
+
+def _dense(
+    model: CompressedBTF, store: str | os.PathLike[str] | None
+) -> tuple[BTF | None, dict[str, Any]]:
+    """The dense sample and what the page says about it: ``source`` ('file' or 'bundle') and
+    ``path`` (the store's name: an export does not tell where files were), or ``unavailable``
+    (why there is none)."""
+    if store is not None:
+        return open_dense(store, model), {"source": "file", "path": Path(store).name}
+    recorded = recorded_dense(model)
+    if recorded is None:
+        return None, {"unavailable": "no dense sample: give one with --dense STORE.btf.zarr"}
+    try:
+        return open_dense(recorded, model), {"source": "bundle", "path": recorded.name}
+    except BtfquiltError as e:  # the bundle's own input is optional: the page says why not
+        why = str(e).removeprefix(f"{e.path}: ")
+        return None, {"unavailable": f"the bundle's input {recorded.name} cannot be shown: {why}"}
 
 
 def write_package_of(out: Path, inputs: Inputs) -> dict[str, Any]:
@@ -153,8 +180,15 @@ def write_package_of(out: Path, inputs: Inputs) -> dict[str, Any]:
         if inputs.qmap is None
         else RenderMaterial.build(inputs.model, None, components=REALTIME_COMPONENTS)
     )
+    dense = None if inputs.dense is None else RenderMaterial.dense(inputs.dense, inputs.qmap)
     return write_package(
-        out, mat, inputs.meshes, raw=raw, initial_mesh=inputs.initial_mesh, info=inputs.info
+        out,
+        mat,
+        inputs.meshes,
+        raw=raw,
+        dense=dense,
+        initial_mesh=inputs.initial_mesh,
+        info=inputs.info,
     )
 
 

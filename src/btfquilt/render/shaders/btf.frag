@@ -55,7 +55,7 @@ void main()
     vec3 c = tonemap(radiance);
     if (u_overlay == 1) {
         ivec2 s = sample_texel(ivec2(floor(st)), size);
-        c = vec3(vec2(s) / vec2(textureSize(u_texels, 0).xy), 0.5);
+        c = vec3(vec2(s) / vec2(sample_size()), 0.5);
     } else if (u_overlay == 2 && on_seam(st)) {
         c = mix(c, vec3(1.0, 0.1, 0.1), 0.8);
     }

@@ -1,13 +1,17 @@
 // The BTF value of the filtered per-texel data for one view and several lights, mirroring
-// btfquilt.render.reference. Two forms (DECODE_PCA):
+// btfquilt.render.reference. Two compressed forms (DECODE_PCA):
 //   1  texel PCA: data c (M coefficients and a constant 1 for the mean) and, per view sample,
 //      light tables D_v[m, c](light) = sum_j U[v, j] sum_k y_k(light) (mean | components)[m, j, k, c]
 //      tabulated over the equal-area light square (bilinear): e_c = sum_i b_i sum_m c_m D_vi[m, c];
 //   0  per view sample: data x_v[k, c] for each view sample (the paper's layout; a view stage
 //      is expanded on the host): e_c = sum_i b_i sum_k y_k(light) x_vi[k, c].
 // Then rgb = max(0, TRANSFER_SRGB ? srgb_to_linear(e) : e).
-// Needs: DECODE_PCA, TEXEL_LAYERS, MAX_LIGHTS, TRANSFER_SRGB, VIEW_COUNT; for the PCA form
-// LIGHT_TABLE_RES; for the per-view form VIEW_LAYERS (layers per view sample), LIGHT_ORDER, BASIS_HSH.
+// Needs: DECODE_DENSE, DECODE_PCA, MAX_LIGHTS, TRANSFER_SRGB, VIEW_COUNT; for the compressed
+// forms TEXEL_LAYERS, for the PCA form LIGHT_TABLE_RES, for the per-view form VIEW_LAYERS
+// (layers per view sample), LIGHT_ORDER, BASIS_HSH.
+// DECODE_DENSE 1: the dense sample itself (no model): the 4 taps of each of the 3 x 3 enclosing
+// (view, light) images, e = sum_i sum_j b_i c_j sum_t w_t BTF[vi, lj](tap t); needs
+// LIGHT_COUNT, SAMPLE_ROWS, SAMPLE_COLS, DENSE_TILES_X, DENSE_TILES_Y (tiles per atlas layer).
 
 #include "views.glsl"
 #include "texels.glsl"
@@ -25,7 +29,53 @@ vec3 decode_transfer(vec3 e)
     return max(e, 0.0);
 }
 
-#if DECODE_PCA
+#if DECODE_DENSE
+
+uniform sampler2DArray u_dense;              // RGB16F atlas: tile v LIGHT_COUNT + l, row-major
+uniform usampler2D u_light_faces;            // as u_view_faces, for the light samples
+// V + L + 2 uniform vectors with u_view_dirs: fine for the UBO sets on any desktop browser
+// (1024 or more), beyond WebGL2's minimum of 224 only for V + L > 200.
+uniform vec3 u_light_dirs[LIGHT_COUNT + 1];  // the light samples, then the ghost
+
+void light_weights(vec3 l, out ivec3 index, out vec3 weight)
+{
+    index = face_of(u_light_faces, l);
+    weight = face_weights(l, u_light_dirs[index.x], u_light_dirs[index.y], u_light_dirs[index.z], index, LIGHT_COUNT);
+    index = min(index, ivec3(LIGHT_COUNT - 1));
+}
+
+// The filtered value of image v LIGHT_COUNT + l at the taps.
+vec3 dense_taps(int image)
+{
+    const int per_layer = DENSE_TILES_X * DENSE_TILES_Y;
+    int layer = image / per_layer, t = image - layer * per_layer;
+    ivec2 origin = ivec2(t % DENSE_TILES_X, t / DENSE_TILES_X) * ivec2(SAMPLE_COLS, SAMPLE_ROWS);
+    vec3 v = vec3(0.0);
+    for (int k = 0; k < 4; ++k)
+        v += g_tap_w[k] * texelFetch(u_dense, ivec3(origin + g_tap[k], layer), 0).rgb;
+    return v;
+}
+
+void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS])
+{
+    ivec3 vi;
+    vec3 vw;
+    view_weights(view, vi, vw);
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
+        out_e[l] = vec3(0.0);
+        if (l >= n) continue;
+        ivec3 li;
+        vec3 lw;
+        light_weights(lights[l], li, lw);
+        for (int i = 0; i < 3; ++i) {
+            if (vw[i] == 0.0) continue;
+            for (int j = 0; j < 3; ++j)
+                if (lw[j] != 0.0) out_e[l] += vw[i] * lw[j] * dense_taps(vi[i] * LIGHT_COUNT + li[j]);
+        }
+    }
+}
+
+#elif DECODE_PCA
 
 uniform vec4 u_offset[TEXEL_LAYERS];   // dequantization per layer (the mean's slot: 1, 0)
 uniform vec4 u_scale[TEXEL_LAYERS];

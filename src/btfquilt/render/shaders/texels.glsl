@@ -6,11 +6,10 @@
 //   mips     prefiltered dense per-texel data of the synthesized texture at output level
 //            u_mip_first and coarser (hardware trilinear), blended in as lod rises from 0 to
 //            u_mip_first (no shimmer under minification).
-// Every decode is linear in the per-texel data, so filtering the data filters the model.
+// Every decode is linear in the per-texel data, so filtering the data filters the model. The
+// dense form (DECODE_DENSE) reads the taps itself (decode.glsl) and has no mips.
 
 uniform usampler2D u_qmap;            // RG16UI: sample (row, col) per output texel
-uniform sampler2DArray u_texels;      // the sample's per-texel layers, (layer, row, col) RGBA
-uniform sampler2DArray u_mips;        // the synthesized texture's layers at coarser levels
 uniform float u_mip_first;            // output level held by u_mips' level 0 (>= 1)
 uniform int u_filter;                 // 0 nearest, 1 bilinear, 2 bilinear + mips
 
@@ -56,6 +55,17 @@ void setup_taps(vec2 st)
     g_tap_w[3] = f.x * f.y;
 }
 
+#if DECODE_DENSE
+
+ivec2 sample_size() { return ivec2(SAMPLE_COLS, SAMPLE_ROWS); }
+
+#else
+
+uniform sampler2DArray u_texels;      // the sample's per-texel layers, (layer, row, col) RGBA
+uniform sampler2DArray u_mips;        // the synthesized texture's layers at coarser levels
+
+ivec2 sample_size() { return textureSize(u_texels, 0).xy; }
+
 // One layer of raw (still quantized) per-texel data at level 0, filtered.
 vec4 level0_layer(int layer)
 {
@@ -69,3 +79,5 @@ vec4 mip_layer(int layer)
 {
     return textureLod(u_mips, vec3(g_mip_coord.xy, float(layer)), g_mip_lod);
 }
+
+#endif

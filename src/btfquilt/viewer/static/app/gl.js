@@ -5,12 +5,15 @@ function formats(gl) {
   return {
     rgba8: [gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, Uint8Array, 4],
     rgba16f: [gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, Uint16Array, 4],
+    rgb16f: [gl.RGB16F, gl.RGB, gl.HALF_FLOAT, Uint16Array, 3],
     rg16ui: [gl.RG16UI, gl.RG_INTEGER, gl.UNSIGNED_SHORT, Uint16Array, 2],
     rgba16ui: [gl.RGBA16UI, gl.RGBA_INTEGER, gl.UNSIGNED_SHORT, Uint16Array, 4],
   };
 }
 
 export class GLError extends Error {}
+
+const ATTRIBUTES = ["a_position", "a_normal", "a_tangent", "a_uv"]; // btf.vert's inputs
 
 // Compile and link without waiting: the GPU process works on it while the page goes on (the
 // status is asked for in finishProgram).
@@ -26,6 +29,8 @@ export function startProgram(gl, vertexSource, fragmentSource) {
   const program = gl.createProgram();
   gl.attachShader(program, vs);
   gl.attachShader(program, fs);
+  // Fixed attribute locations: one vertex array serves every program of the material.
+  ATTRIBUTES.forEach((name, i) => gl.bindAttribLocation(program, i, name));
   gl.linkProgram(program);
   return { program, vs, fs };
 }

@@ -2,6 +2,9 @@
 // of btfquilt.render (see docs/viewer.md). One frame is what btfquilt.render.renderer.Renderer
 // draws for the same camera, lights and settings.
 //
+// Two forms of the material can be shown, each a program with its textures: the compressed one
+// and, where the package holds it, the dense sample (loaded on first use).
+//
 // Test hook: window.btfquilt = {ready, setState(s), getState(), renderOnce(), readPixels(),
 // timeFrames(n), shaderSources(), stats, info}.
 
@@ -68,6 +71,8 @@ class Viewer {
     this.drawnScale = 1;
     this.liveUntil = 0;
     this.sources = {};
+    this.uploaded = new Map(); // package file -> texture: forms and variants share files
+    this.gpuBytes = 0;
   }
 
   // -- loading ------------------------------------------------------------------------------
@@ -98,41 +103,19 @@ class Viewer {
     this.maxLights = mat.max_lights;
     // The shader files first (small, needed first), then the textures and the first mesh.
     const library = loadLibrary(SHADERS, [mat.glsl.vertex, mat.glsl.fragment, ...(mat.glsl.files || [])]);
-    const texturesOf = (specs) =>
-      Promise.all(Object.entries(specs).map(async ([n, t]) => [n, t, await fetchBuffer(PACKAGE + t.file)]));
     const raw = mat.variants.raw;
-    const buffers = Promise.all([texturesOf(mat.textures), raw ? texturesOf(raw.textures) : []]);
+    const buffers = Promise.all([this.fetchTextures(mat.textures), raw ? this.fetchTextures(raw.textures) : []]);
     const meshSpec = this.fetchMesh(mat.initial_mesh);
     // Compile while the textures arrive: the GPU process works through the commands meanwhile.
-    const files = await library;
-    this.sources = {
-      vertex: shaderSource(mat.glsl.vertex, mat.defines, mat.glsl.prelude, files),
-      fragment: shaderSource(mat.glsl.fragment, mat.defines, mat.glsl.prelude, files),
-    };
-    const pending = startProgram(gl, this.sources.vertex, this.sources.fragment);
+    this.library = await library;
+    const pending = this.startForm(mat.defines);
+    this.sources = pending.sources;
     this.stats.shadersMs = performance.now();
     const [main, rawTextures] = await buffers;
     this.stats.texturesMs = performance.now();
-    this.program = finishProgram(gl, pending);
+    const program = finishProgram(gl, pending);
     this.stats.programMs = performance.now();
-    this.uniforms = activeUniforms(gl, this.program);
-    this.units = new Map();
-    this.textures = new Map();
-    this.rawTextures = new Map();
-    this.gpuBytes = 0;
-    main.forEach(([name, spec, buf], unit) => {
-      const t = uploadTexture(gl, spec, buf);
-      this.units.set(name, unit);
-      this.textures.set(name, t);
-      this.gpuBytes += t.bytes;
-    });
-    for (const [name, spec, buf] of rawTextures) {
-      const t = uploadTexture(gl, spec, buf);
-      this.rawTextures.set(name, t);
-      this.gpuBytes += t.bytes;
-    }
-    gl.useProgram(this.program);
-    for (const [name, unit] of this.units) setUniform(gl, this.uniforms, name, unit);
+    this.main = this.makeForm(program, { uniforms: mat.uniforms, raw }, main, rawTextures);
     this.state = this.defaultState();
     await this.setMesh(mat.initial_mesh, await meshSpec);
     const err = gl.getError();
@@ -142,6 +125,63 @@ class Viewer {
     this.timedDraw(1); // waits for the first frame, and learns what a frame costs
     this.stats.firstFrameMs = performance.now();
     requestAnimationFrame((t) => this.loop(t));
+  }
+
+  // [name, spec, buffer] of each texture; null for a file already uploaded.
+  fetchTextures(specs) {
+    return Promise.all(
+      Object.entries(specs).map(async ([n, t]) => [n, t, this.uploaded.has(t.file) ? null : await fetchBuffer(PACKAGE + t.file)]),
+    );
+  }
+
+  // Compile and link a program of the material's shader files with `defines` (not waited for).
+  startForm(defines) {
+    const g = this.mat.glsl;
+    const sources = {
+      vertex: shaderSource(g.vertex, defines, g.prelude, this.library),
+      fragment: shaderSource(g.fragment, defines, g.prelude, this.library),
+    };
+    return { ...startProgram(this.gl, sources.vertex, sources.fragment), sources };
+  }
+
+  // A form: its program, its textures on fixed units (their sampler uniforms set), the
+  // uniform values of the package, and its raw-sample variant (textures and uniforms).
+  makeForm(program, spec, textures, rawTextures) {
+    const gl = this.gl;
+    const form = { program, uniforms: activeUniforms(gl, program), units: new Map(), textures: new Map(), rawTextures: new Map(), values: spec.uniforms, raw: spec.raw };
+    const upload = (t, buf) => {
+      if (!this.uploaded.has(t.file)) {
+        const tex = uploadTexture(gl, t, buf);
+        this.uploaded.set(t.file, tex);
+        this.gpuBytes += tex.bytes;
+      }
+      return this.uploaded.get(t.file);
+    };
+    textures.forEach(([name, t, buf], unit) => {
+      form.units.set(name, unit);
+      form.textures.set(name, upload(t, buf));
+    });
+    for (const [name, t, buf] of rawTextures) form.rawTextures.set(name, upload(t, buf));
+    gl.useProgram(program);
+    for (const [name, unit] of form.units) setUniform(gl, form.uniforms, name, unit);
+    return form;
+  }
+
+  // The dense sample's form, fetched, compiled and uploaded on first use.
+  loadDense() {
+    const d = this.mat.variants.dense;
+    check(d, "dense: this package holds no dense sample");
+    if (!this.densePending) {
+      $("info-shown").textContent = `loading the dense sample (${mib(d.info.gpu_bytes_total)})…`;
+      this.densePending = (async () => {
+        const pending = this.startForm(d.defines);
+        const [textures, raw] = await Promise.all([this.fetchTextures(d.textures), d.raw ? this.fetchTextures(d.raw.textures) : []]);
+        this.dense = this.makeForm(finishProgram(this.gl, pending), d, textures, raw);
+        this.sources.dense = pending.sources;
+        $("info-gpu").textContent = mib(this.gpuBytes);
+      })();
+    }
+    return this.densePending;
   }
 
   async fetchMesh(name) {
@@ -157,7 +197,7 @@ class Viewer {
     if (name === this.state.mesh) return;
     if (!this.meshes.has(name)) {
       const { spec, v, i } = loaded || (await this.fetchMesh(name));
-      const m = createMesh(this.gl, this.program, spec, v, i);
+      const m = createMesh(this.gl, this.main.program, spec, v, i); // attributes: fixed locations
       const [lo, hi] = spec.bounds;
       m.center = M.scale(M.add(lo, hi), 0.5);
       m.radius = Math.max(M.length(M.sub(hi, lo)) / 2, 1e-6);
@@ -211,6 +251,7 @@ class Viewer {
       output: "display",
       uvScale: [1, 1],
       rawSample: false,
+      dense: false,
       orbitLight: false,
       continuous: false,
       resolution: "auto",
@@ -242,7 +283,8 @@ class Viewer {
     this.drawnScale = scale;
     const gl = this.gl;
     const s = this.state;
-    const u = (name, value) => setUniform(gl, this.uniforms, name, value);
+    const form = s.dense ? this.dense : this.main;
+    const u = (name, value) => setUniform(gl, form.uniforms, name, value);
     const display = s.output === "display";
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.viewport(0, 0, this.canvas.width, this.canvas.height);
@@ -251,10 +293,11 @@ class Viewer {
     gl.clearDepth(1);
     gl.enable(gl.DEPTH_TEST);
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
-    gl.useProgram(this.program);
+    gl.useProgram(form.program);
     const raw = s.rawSample && this.mat.variants.raw;
-    for (const [name, value] of Object.entries(this.mat.uniforms)) {
-      const v = raw && name in raw.uniforms ? raw.uniforms[name] : value;
+    const variant = raw && form.raw;
+    for (const [name, value] of Object.entries(form.values)) {
+      const v = variant && name in variant.uniforms ? variant.uniforms[name] : value;
       u(name, v.data);
     }
     u("u_model", M.identity());
@@ -279,8 +322,8 @@ class Viewer {
     u("u_filter", FILTERS[s.filter]);
     u("u_overlay", OVERLAYS[s.overlay]);
     u("u_output", OUTPUTS[s.output]);
-    for (const [name, unit] of this.units) {
-      const t = (raw && this.rawTextures.get(name)) || this.textures.get(name);
+    for (const [name, unit] of form.units) {
+      const t = (variant && form.rawTextures.get(name)) || form.textures.get(name);
       gl.activeTexture(gl.TEXTURE0 + unit);
       gl.bindTexture(t.target, t.texture);
     }
@@ -385,6 +428,7 @@ class Viewer {
       output: s.output,
       uvScale: [...s.uvScale],
       rawSample: s.rawSample,
+      dense: s.dense,
       orbitLight: s.orbitLight,
       continuous: s.continuous,
       resolution: s.resolution,
@@ -396,7 +440,7 @@ class Viewer {
   }
 
   async setState(n) {
-    const known = ["mesh", "camera", "lights", "exposure", "tonemap", "filter", "overlay", "output", "uvScale", "rawSample", "orbitLight", "continuous", "resolution", "panel", "selectedLight"];
+    const known = ["mesh", "camera", "lights", "exposure", "tonemap", "filter", "overlay", "output", "uvScale", "rawSample", "dense", "orbitLight", "continuous", "resolution", "panel", "selectedLight"];
     for (const k of Object.keys(n)) check(known.includes(k), `setState: unknown key ${k}; expected ${known.join(", ")}`);
     const s = this.state;
     const pick = (k, table) => {
@@ -405,6 +449,7 @@ class Viewer {
       s[k] = n[k];
     };
     if (n.mesh !== undefined) await this.setMesh(n.mesh);
+    if (n.dense) await this.loadDense();
     if (n.camera !== undefined) {
       const c = n.camera;
       const cam = { ...s.camera };
@@ -446,7 +491,7 @@ class Viewer {
       check(Array.isArray(v) && v.length === 2 && v.every((x) => Number.isFinite(x) && x > 0), "uvScale: expected a positive number or two");
       s.uvScale = v.map(Number);
     }
-    for (const k of ["rawSample", "orbitLight", "continuous", "panel"]) {
+    for (const k of ["rawSample", "dense", "orbitLight", "continuous", "panel"]) {
       if (n[k] !== undefined) s[k] = Boolean(n[k]);
     }
     if (n.selectedLight !== undefined) {
@@ -579,6 +624,11 @@ class Viewer {
     $("info-qmap").textContent = `${q.size[0]}×${q.size[1]} texels (${q.source}${q.patch ? `, patch ${q.patch}` : ""})`;
     $("info-gpu").textContent = mib(this.gpuBytes);
     if (!mat.variants.raw) $("raw-sample").disabled = true;
+    const dense = mat.variants.dense;
+    $("dense-sample").disabled = !dense;
+    $("dense-label").title = dense
+      ? `the sample ${info.dense.path} itself, interpolated among the measured directions (${mib(dense.info.gpu_bytes_total)} uploaded on first use; no mips)`
+      : (info.dense && info.dense.unavailable) || "no dense sample in this package";
 
     const c = this.canvas;
     c.addEventListener("contextmenu", (e) => e.preventDefault());
@@ -610,6 +660,7 @@ class Viewer {
     on("overlay-qmap", "change", (e) => this.update({ overlay: e.target.checked ? "quilting-map" : "none" }));
     on("overlay-seams", "change", (e) => this.update({ overlay: e.target.checked ? "seams" : "none" }));
     on("raw-sample", "change", (e) => this.update({ rawSample: e.target.checked }));
+    on("dense-sample", "change", (e) => this.update({ dense: e.target.checked }));
     on("orbit-light", "change", (e) => this.update({ orbitLight: e.target.checked }));
     on("continuous", "change", (e) => this.update({ continuous: e.target.checked }));
     on("resolution", "change", (e) => this.update({ resolution: e.target.value }));
@@ -698,6 +749,10 @@ class Viewer {
     $("overlay-qmap").checked = s.overlay === "quilting-map";
     $("overlay-seams").checked = s.overlay === "seams";
     $("raw-sample").checked = s.rawSample;
+    $("dense-sample").checked = s.dense;
+    const info = this.mat.info;
+    const c = info.components ? `, ${info.components[0]} of ${info.components[1]} components` : "";
+    $("info-shown").textContent = s.dense ? "dense sample (uncompressed)" : `compressed (${info.form}${c})`;
     $("orbit-light").checked = s.orbitLight;
     $("continuous").checked = s.continuous;
     $("resolution").value = String(s.resolution);
