@@ -34,7 +34,9 @@ setup-system:
 	export DEBIAN_FRONTEND=noninteractive; \
 	apt-get update -qq && apt-get install -y -qq --no-install-recommends $$missing
 
-demo: setup
+demo:
+	@start=$$(date +%s); $(MAKE) --no-print-directory setup; \
+	  echo "set-up took $$(( $$(date +%s) - start )) s"
 	@start=$$(date +%s); $(BIN)/btfquilt demo -o out/demo --force; \
 	  echo "demo run took $$(( $$(date +%s) - start )) s"
 

@@ -51,7 +51,7 @@ class DemoOptions:
     btf: str | None = None
     render_size: int = 512
     frames: int = 48
-    rd_crop: int = 32
+    rd_crop: int = 64  # the whole default sample: 18 s of the run
     seed: int = 0
 
 
@@ -236,15 +236,15 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         lambda r: "fig3a-d, fig4, turntable.mp4",
     )
 
-    # 5. Rate-distortion, on a crop so that the sweep stays short.
+    # 5. Rate-distortion, on at most a crop of rd_crop texels so that the sweep stays short.
     def rd() -> list[dict[str, Any]]:
         c = min(opts.rd_crop, *btf.size)
         small = crop(btf, f"0:{c},0:{c}")
         points, models = rate_distortion(
-            small, orders=(2, 3, 4), budgets=(130.0,), ratios=(300.0,),
-            view_components=(2, 4, 8), presets=("paper", "balanced"), progress=False,
+            small, orders=(2, 3, 4), budgets=(130.0, 300.0), ratios=(60.0, 130.0, 300.0),
+            view_components=(2, 4, 8, 16), presets=("paper", "balanced"), progress=False,
         )  # fmt: skip
-        plot_rate_distortion(points, paths["rd"], title=f"{btf.name}, {c}x{c} crop",
+        plot_rate_distortion(points, paths["rd"], title=f"{btf.name}, {c}x{c} texels",
                              force=force)  # fmt: skip
         side_by_side(small, models, paths["side"], force=force)
         return points
@@ -310,7 +310,7 @@ shaders through the Quilting Map.</p>
 <p>Ratios against the dense size at 8 bits per sample and channel; PSNR on clipped sRGB over
 all samples; held-out: fitted without a subset of the lights, evaluated on them, next to raw
 interpolation of the fitted lights.</p>
-{fig("rd", "rate-distortion (on a crop)")}{fig("side", "reference against reconstructions")}
+{fig("rd", "rate-distortion of the sample (at most a crop)")}{fig("side", "reference against reconstructions")}
 <h2>Synthesis</h2>
 <p>Seam ratio {syn["seam_ratio"]} (random tiling {syn["seam_ratio_random"]}); 1.0 means seams
 as smooth as the material itself. Overlap {syn["overlap"]}, p = {syn["p"]}.</p>
