@@ -42,11 +42,15 @@ def _open(store: str, crop: str | None) -> Any:
     return btf
 
 
-def child(store: str, crop: str | None, name: str, budget: float | None, order: int) -> dict:
-    """One compression (and its measures) in this process; prints its report."""
+def child(
+    store: str, crop: str | None, name: str, budget: float | None, order: int, mode: str
+) -> dict:
+    """One compression in this process. ``mode``: ``report`` (the bundle and every measure of
+    ``btfquilt compress``), ``budget`` (the same without the held-out fit) or ``time`` (the
+    compression alone, for its time and peak memory)."""
     import numpy as np
 
-    from btfquilt.compress import preset
+    from btfquilt.compress import compress, preset
     from btfquilt.compress.run import compress_to_bundle
 
     btf = _open(store, crop)
@@ -56,24 +60,23 @@ def child(store: str, crop: str | None, name: str, budget: float | None, order: 
     from btfquilt.compress import _kernels  # JIT warm-up outside the clock
 
     _kernels.transfer(np.ones(4, np.float32), _kernels.ENCODE, True)
-    with tempfile.TemporaryDirectory(dir=".") as tmp:
-        rep = compress_to_bundle(btf, cfg, Path(tmp) / "b.btfc", progress=False)
+    if mode == "time":
+        t = time.perf_counter()
+        compress(btf, cfg, progress=False)
+        rep: dict[str, Any] = {"seconds_compress": time.perf_counter() - t}
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "b.btfc"
+            rep = compress_to_bundle(btf, cfg, out, holdout=mode == "report", progress=False)
     rep["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return rep
 
 
-def run_child(store: str, crop: str | None, name: str, budget: float | None, order: int) -> dict:
-    cmd = [
-        sys.executable,
-        __file__,
-        "--child",
-        store,
-        crop or "",
-        name,
-        str(budget or ""),
-        str(order),
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True, check=True)
+def run_child(
+    store: str, crop: str | None, name: str, budget: float | None, order: int, mode: str
+) -> dict:
+    cmd = [sys.executable, __file__, "--child", store, crop or "", name, str(budget or "")]
+    r = subprocess.run([*cmd, str(order), mode], capture_output=True, text=True, check=True)
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
@@ -99,11 +102,11 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=3, help="runs per preset (median time)")
     p.add_argument("--crop", help="ROW0:ROW1,COL0:COL1 of each store (a quicker run)")
     p.add_argument("--orders", default="3,4,5,6", help="SH orders tried for paper-at-budget")
-    p.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
+    p.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
-        store, crop, name, budget, order = a.child
-        rep = child(store, crop or None, name, float(budget) if budget else None, int(order))
+        store, crop, name, budget, order, mode = a.child
+        rep = child(store, crop or None, name, float(budget) if budget else None, int(order), mode)
         print(json.dumps(rep))
         return
 
@@ -130,16 +133,18 @@ def main() -> None:
         s = str(store)
         rows: dict[str, Any] = {}
         for name in ("paper", "balanced", "small"):
-            runs = [run_child(s, a.crop, name, None, 4) for _ in range(a.repeat)]
-            r = runs[0]
-            r["seconds_runs"] = [x["seconds_compress"] for x in runs]
+            r = run_child(s, a.crop, name, None, 4, "report")
+            timed = [run_child(s, a.crop, name, None, 4, "time") for _ in range(a.repeat - 1)]
+            r["seconds_runs"] = [round(x["seconds_compress"], 2) for x in [r, *timed]]
             r["seconds_median"] = statistics.median(r["seconds_runs"])
-            r["peak_rss_mib_max"] = max(x["peak_rss_mib"] for x in runs)
+            # The compression's own peak (the report run also holds the evaluation's).
+            r["peak_rss_mib_max"] = max(x["peak_rss_mib"] for x in timed or [r])
             rows[name] = r
         dense_mib = rows["paper"]["input_bytes_dense_8bit"] / 2**20
         print(
             f"\n{mat} {tuple(rows['paper']['shape'])}  dense 8-bit {dense_mib:.0f} MiB, "
-            f"float32 {4 * dense_mib:.0f} MiB; times: median of {a.repeat} (shared machine)"
+            f"float32 {4 * dense_mib:.0f} MiB; times: median of {a.repeat}, peak memory of the "
+            "compression alone (shared machine)"
         )
         print(
             f"{'preset':10} {'ratio':>7} {'PSNR':>6} {'held-out':>8} {'ceiling':>7} "
@@ -154,7 +159,7 @@ def main() -> None:
         pv = per_view(s, a.crop)
         budget_rows = []
         for budget, ours in zip(BUDGETS, ("balanced", "small"), strict=True):
-            tries = [run_child(s, a.crop, "paper", budget, n) for n in orders]
+            tries = [run_child(s, a.crop, "paper", budget, n, "budget") for n in orders]
             best = max(tries, key=lambda r: r["psnr"])
             reach = [x for x in pv if x["ratio"] >= budget]
             pvb = max(reach, key=lambda x: x["psnr"]) if reach else None

@@ -26,7 +26,7 @@ from typing import Any
 from btfquilt.compress import compress, preset, save_bundle
 from btfquilt.directions import ubo2003
 from btfquilt.render.camera import Camera, PointLight
-from btfquilt.render.material import RenderMaterial
+from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin
 from btfquilt.render.renderer import Renderer
 from btfquilt.sample import sample_material
@@ -126,7 +126,8 @@ def main() -> None:
                 f"page load to first frame: {result['load_to_first_frame_s']:.2f} s (median of "
                 f"{a.loads}; navigation start to a finished frame; target <= 2 s)"
             )
-            mat = RenderMaterial.build(inputs.model, inputs.qmap)
+            # The components the page decodes (site.py), so that both draw the same frame.
+            mat = RenderMaterial.build(inputs.model, inputs.qmap, components=REALTIME_COMPONENTS)
             rows = []
             with Renderer(mat, SIZE) as desktop:
                 for name, (mesh, cam, uv) in SCENES.items() if a.frames > 0 else ():

@@ -310,7 +310,7 @@ shaders through the Quilting Map.</p>
 <p>Ratios against the dense size at 8 bits per sample and channel; PSNR on clipped sRGB over
 all samples; held-out: fitted without a subset of the lights, evaluated on them, next to raw
 interpolation of the fitted lights.</p>
-{fig("rd", "rate-distortion of the sample (at most a crop)")}{fig("side", "reference against reconstructions")}
+{fig("rd", "rate-distortion of the sample")}{fig("side", "reference against reconstructions")}
 <h2>Synthesis</h2>
 <p>Seam ratio {syn["seam_ratio"]} (random tiling {syn["seam_ratio_random"]}); 1.0 means seams
 as smooth as the material itself. Overlap {syn["overlap"]}, p = {syn["p"]}.</p>

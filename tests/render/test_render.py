@@ -203,6 +203,14 @@ def test_a_light_moving_to_grazing_darkens_and_moves_highlights_as_the_dense_btf
     )
 
 
+def test_back_faces_are_culled(renderers):
+    """The plane seen from below draws nothing: the BTF is defined above the surface."""
+    r = renderers["balanced"]
+    below = r.render(plane(), Camera.orbit(20.0, -50.0, 2.6), [LIGHT], output="linear")
+    above = r.render(plane(), CAMERA, [LIGHT], output="linear")
+    assert not below[..., 3].any() and above[..., 3].mean() > 0.3
+
+
 def test_magnification_is_smooth_through_the_map(renderers):
     r = renderers["balanced"]
     close = Camera((0.0, 0.35, 0.05), (0.0, 0.0, 0.0), fov_y=30)

@@ -209,7 +209,9 @@ class Renderer:
             fbo.clear(*background, 1.0, depth=1.0)
         else:  # data: zero where nothing is drawn
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        self.ctx.enable(moderngl.DEPTH_TEST)
+        # Back faces culled: the BTF is defined for views above the surface (and a closed
+        # mesh's far side costs fragments: a third of the torus knot's frame time).
+        self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._vao(mesh).render(moderngl.TRIANGLES)
         check_gl_error(self.ctx, "drawing")
         return fbo

@@ -292,6 +292,7 @@ class Viewer {
     else gl.clearColor(0, 0, 0, 0);
     gl.clearDepth(1);
     gl.enable(gl.DEPTH_TEST);
+    gl.enable(gl.CULL_FACE); // as the headless renderer: back faces are never shaded
     gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.useProgram(form.program);
     const raw = s.rawSample && this.mat.variants.raw;
