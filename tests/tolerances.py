@@ -18,7 +18,12 @@ HEMISPHERE_QUADRATURE = 0.01
 #: Rendering. GL against the CPU reference on the same inputs (float32 arithmetic, GL's own
 #: bilinear weights and transcendental functions): relative to the value, with a floor.
 GL_VS_CPU = {"rtol": 2e-3, "atol": 2e-5}
-#: The light table (bilinear over a 32x32 equal-area grid, half floats) against the exact
+#: The texel-PCA form, whose light tables are 8-bit: GL filters unorm8 at its own precision
+#: (llvmpipe: 8-bit weights, each fetch rounded to 8 bits), so its error against the reference
+#: is set by the tables' step (measured 0.75 % RMS, 1.3 % of the maximum): RMS relative to the
+#: RMS value, largest relative to the largest value.
+GL_VS_CPU_TABLE8 = {"rel_rms": 2e-2, "rel_max": 3e-2}
+#: The light table (bilinear over a 32x32 equal-area grid, 8-bit) against the exact
 #: decode: RMS relative to the RMS value.
 LIGHT_TABLE_REL_RMS = 2e-2
 #: The dense form (half floats) against the dense BTF's exact interpolation: where the 128x128

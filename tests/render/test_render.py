@@ -11,6 +11,7 @@ from PIL import Image
 from tolerances import (
     DENSE_FACE_TABLE_REL_RMS,
     GL_VS_CPU,
+    GL_VS_CPU_TABLE8,
     GOLDEN_MEAN,
     GOLDEN_P99,
     LIGHT_TABLE_REL_RMS,
@@ -68,7 +69,12 @@ def test_gl_matches_the_cpu_reference(renderers, form, filter):
     gl = r.render(plane(), CAMERA, [LIGHT], output="linear", **kw)[cov][:, :3]
     cpu = reference.radiance(r.material, st, lod, view, light, [LIGHT.radiant], filter)
     assert cpu.max() > 0.05
-    np.testing.assert_allclose(gl, cpu, **GL_VS_CPU)
+    if r.material.pca:  # 8-bit light tables: GL filters them at its own precision
+        d = gl - cpu
+        assert np.sqrt(np.mean(d**2) / np.mean(cpu**2)) < GL_VS_CPU_TABLE8["rel_rms"]
+        assert np.abs(d).max() < GL_VS_CPU_TABLE8["rel_max"] * cpu.max()
+    else:
+        np.testing.assert_allclose(gl, cpu, **GL_VS_CPU)
 
 
 def _same_faces(a, b):

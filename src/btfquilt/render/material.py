@@ -8,7 +8,8 @@ derived. Two decode forms (see ``shaders/decode.glsl``):
 - **texel PCA** (``balanced``, ``small``): the sample's M coefficients per texel, as stored
   (8-bit or half), plus a constant 1 for the mean; per view sample v, a light table
   ``D_v[m, c](l) = sum_j U[v, j] sum_k y_k(l) (components | mean)[m, j, k, c]`` over a
-  ``light_table_res``-square grid of the equal-area light square, read bilinearly. The table
+  ``light_table_res``-square grid of the equal-area light square, 8-bit with a scale and offset
+  per (m, channel), read bilinearly. The table
   replaces (M+1) J K multiply-adds per pixel and light by 9 (M+1) / 4 filtered fetches; its error
   against the exact decode is held by the tests (``light_table`` tolerance).
 - **per view sample** (``paper``): K light coefficients per texel, view sample and channel, the
@@ -333,16 +334,25 @@ class RenderMaterial:
         y = model.basis(square_to_hemisphere(np.stack([su, sv], axis=-1)).reshape(-1, 3))
         y = y.astype(np.float32)  # (res*res, K)
         v = len(model.views)
-        table = np.zeros((v, 3, res, res, g, 4), np.float16)
+        table = np.zeros((v, 3, res, res, g, 4), np.float32)
         for vi in range(v):
             gv = np.einsum("j,mjkc->kmc", u[vi], basis_vecs)  # (K, M+1, 3)
             d = (y @ gv.reshape(k, -1)).reshape(res, res, m + 1, 3)
             pad = np.zeros((res, res, 4 * g, 3), np.float32)
             pad[:, :, : m + 1] = d
             table[vi] = pad.reshape(res, res, g, 4, 3).transpose(4, 0, 1, 2, 3)
+        # 8 bits with a scale and offset per (slot, channel) over all views and lights: software
+        # rasterizers filter unorm8 in fixed point, twice as fast as half floats (llvmpipe).
+        # The shader reads offset + span * (the normalized texel), as table_values does.
+        lo = table.min(axis=(0, 2, 3), keepdims=True)
+        span = table.max(axis=(0, 2, 3), keepdims=True) - lo
+        q = np.rint((table - lo) * (255.0 / np.where(span > 0, span, 1.0)))
+        q = q.clip(0, 255).astype(np.uint8)
+        uniforms["u_lt_offset"] = lo[0, :, 0, 0].transpose(1, 0, 2).reshape(3 * g, 4)
+        uniforms["u_lt_scale"] = span[0, :, 0, 0].transpose(1, 0, 2).reshape(3 * g, 4)
         # (layer = 3 v + c, row, tile g then column, slot)
-        lt = table.transpose(0, 1, 2, 4, 3, 5).reshape(3 * v, res, g * res, 4)
-        textures["u_light_table"] = Texture([np.ascontiguousarray(lt)], "rgba16f", True, "linear")
+        lt = q.transpose(0, 1, 2, 4, 3, 5).reshape(3 * v, res, g * res, 4)
+        textures["u_light_table"] = Texture([np.ascontiguousarray(lt)], "rgba8", True, "linear")
         defines.update(DECODE_PCA=1, LIGHT_TABLE_RES=res, VIEW_LAYERS=1)
         return texels, np.ascontiguousarray(data, dtype=np.float32)
 
@@ -363,12 +373,17 @@ class RenderMaterial:
         return Texture([_layers(layers)], "rgba16f", True), data
 
     def table_values(self) -> NDArray[np.float32]:
-        """The light table as (V, 3, res, res, 4 * groups) float32 (the CPU reference's view)."""
+        """The light table as (V, 3, res, res, 4 * groups) float32, dequantized (the CPU
+        reference's view)."""
         lt = self.textures["u_light_table"].levels[0]
         res, g = self.defines["LIGHT_TABLE_RES"], self.defines["TEXEL_LAYERS"]
         v = self.defines["VIEW_COUNT"]
-        t = lt.reshape(v, 3, res, g, res, 4).transpose(0, 1, 2, 4, 3, 5)
-        return t.reshape(v, 3, res, res, 4 * g).astype(np.float32)
+        t = lt.reshape(v, 3, res, g, res, 4).transpose(0, 1, 2, 4, 3, 5) / np.float32(255)
+        lo, span = (
+            self.uniforms[k].reshape(g, 3, 4).transpose(1, 0, 2)[:, None, None]  # (3, 1, 1, g, 4)
+            for k in ("u_lt_offset", "u_lt_scale")
+        )
+        return (lo + span * t).reshape(v, 3, res, res, 4 * g)
 
 
 def _check_map(qmap: QuiltingMap | None, size: tuple[int, int]) -> QuiltingMap:

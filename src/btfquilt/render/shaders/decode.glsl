@@ -79,7 +79,9 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
 
 uniform vec4 u_offset[TEXEL_LAYERS];   // dequantization per layer (the mean's slot: 1, 0)
 uniform vec4 u_scale[TEXEL_LAYERS];
-uniform sampler2DArray u_light_table;  // RGBA16F, layer 3 v + c, tile m / 4 along x
+uniform sampler2DArray u_light_table;  // RGBA8, layer 3 v + c, tile m / 4 along x
+uniform vec4 u_lt_offset[3 * TEXEL_LAYERS];  // its values: offset + scale * texel, per (layer g
+uniform vec4 u_lt_scale[3 * TEXEL_LAYERS];   // of m, channel c) at index 3 g + c
 
 // Writes, for each of n lights (tangent-space unit directions), the decoded value into out_e.
 void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS])
@@ -93,6 +95,15 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
         if (g_level0 > 0.0) c[g] += g_level0 * (u_offset[g] + u_scale[g] * level0_layer(g));
         if (g_level0 < 1.0) c[g] += (1.0 - g_level0) * mip_layer(g);
     }
+    // The tables' scale folded into the coefficients, their offset summed once per texel.
+    vec4 cs[3 * TEXEL_LAYERS];
+    vec3 base = vec3(0.0);
+    for (int g = 0; g < TEXEL_LAYERS; ++g) {
+        for (int ch = 0; ch < 3; ++ch) {
+            cs[3 * g + ch] = c[g] * u_lt_scale[3 * g + ch];
+            base[ch] += dot(c[g], u_lt_offset[3 * g + ch]);
+        }
+    }
     float res = float(LIGHT_TABLE_RES);
     for (int l = 0; l < MAX_LIGHTS; ++l) {
         out_e[l] = vec3(0.0);
@@ -102,12 +113,12 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
         for (int i = 0; i < 3; ++i) {
             if (vw[i] == 0.0) continue;
             float layer = float(3 * vi[i]);
-            vec3 ei = vec3(0.0);
+            vec3 ei = base;
             for (int g = 0; g < TEXEL_LAYERS; ++g) {
                 vec2 uv = vec2((float(g) * res + q.x) / (res * float(TEXEL_LAYERS)), q.y / res);
-                ei.r += dot(c[g], textureLod(u_light_table, vec3(uv, layer), 0.0));
-                ei.g += dot(c[g], textureLod(u_light_table, vec3(uv, layer + 1.0), 0.0));
-                ei.b += dot(c[g], textureLod(u_light_table, vec3(uv, layer + 2.0), 0.0));
+                ei.r += dot(cs[3 * g], textureLod(u_light_table, vec3(uv, layer), 0.0));
+                ei.g += dot(cs[3 * g + 1], textureLod(u_light_table, vec3(uv, layer + 1.0), 0.0));
+                ei.b += dot(cs[3 * g + 2], textureLod(u_light_table, vec3(uv, layer + 2.0), 0.0));
             }
             e += vw[i] * ei;
         }
