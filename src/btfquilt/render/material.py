@@ -383,7 +383,7 @@ class RenderMaterial:
             self.uniforms[k].reshape(g, 3, 4).transpose(1, 0, 2)[:, None, None]  # (3, 1, 1, g, 4)
             for k in ("u_lt_offset", "u_lt_scale")
         )
-        return (lo + span * t).reshape(v, 3, res, res, 4 * g)
+        return (lo + span * t).astype(np.float32).reshape(v, 3, res, res, 4 * g)
 
 
 def _check_map(qmap: QuiltingMap | None, size: tuple[int, int]) -> QuiltingMap:
