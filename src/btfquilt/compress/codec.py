@@ -62,6 +62,9 @@ READ_AHEAD = 2
 #: Zarr settings while reading: a shard's inner chunks decode a batch at a time, concurrently
 #: (by default one at a time, each a round trip to a thread: a third slower, on one core).
 ZARR_READ = {"codec_pipeline.batch_size": 64}
+#: Readers of the view statistics: those read a chunk tile of each view, whose chunks zarr
+#: fetches one at a time, so the reads wait more than they compute.
+PARTIAL_READERS = 4
 #: Views fitted ahead (their coefficients, K/L of a view, wait while a batch is projected).
 FIT_AHEAD = 4
 #: Views whose light coefficients are projected onto the view basis together.
@@ -134,12 +137,13 @@ def iter_ahead(
     progress: bool | None = None,
     desc: str = "read",
     ahead: int = READ_AHEAD,
+    threads: int = READ_AHEAD,
 ) -> Iterator[tuple[int, T]]:
-    """``(i, fn(i))`` for ``i`` in ``range(n)``, in order, computed on :data:`READ_AHEAD`
-    threads up to ``ahead`` calls ahead of the caller. The threads are the parallelism: the
-    numba kernels they call run on the calling thread, and the caller should hold
+    """``(i, fn(i))`` for ``i`` in ``range(n)``, in order, computed on ``threads`` threads up
+    to ``ahead`` calls ahead of the caller. The threads are the parallelism: the numba kernels
+    they call run on the calling thread, and the caller should hold
     :func:`~.._blas.one_blas_thread` where ``fn`` does linear algebra."""
-    pool = ThreadPoolExecutor(READ_AHEAD, initializer=numba.set_num_threads, initargs=(1,))
+    pool = ThreadPoolExecutor(threads, initializer=numba.set_num_threads, initargs=(1,))
     with pool, zarr.config.set(ZARR_READ):
         pending = [pool.submit(fn, i) for i in range(min(ahead, n))]
         for i in progress_bar(range(n), desc=desc, unit="view", enabled=progress):
@@ -259,7 +263,8 @@ def view_gram(
     ]
     fit = _fitter(btf, p, sel, transfer, picks)
     sample: F32 | None = None
-    for i, a in iter_ahead(fit, btf.shape[0], progress, "view basis"):
+    n = PARTIAL_READERS
+    for i, a in iter_ahead(fit, btf.shape[0], progress, "view basis", n, n):
         if sample is None:
             sample = np.empty((btf.shape[0], a.size), np.float32)
         sample[i] = a.reshape(-1)  # texel-major, the same order for every view
