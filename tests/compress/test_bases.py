@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
 from scipy.special import sph_harm_y
+from tolerances import BASIS_EXACT, ORTHONORMAL
 
 from btfquilt.compress import Basis, hsh_eval, sh_eval, sh_index
 from btfquilt.errors import BtfquiltError
-
-from .tolerances import BASIS_EXACT, ORTHONORMAL
 
 
 def _sphere_quadrature(n: int, hemisphere: bool) -> tuple[np.ndarray, np.ndarray]:

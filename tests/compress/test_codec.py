@@ -1,13 +1,12 @@
 import numpy as np
 import pytest
+from tolerances import DECODE_CONSISTENT, FLOAT16_REL
 
 from btfquilt.btf import BTF, open_btf
 from btfquilt.compress import CompressionConfig, compress, model_errors, preset
 from btfquilt.compress.codec import payload_bytes, texel_components_for_ratio
 from btfquilt.compress.metrics import holdout_split, interpolation_errors
 from btfquilt.errors import BtfquiltError
-
-from .tolerances import DECODE_CONSISTENT, FLOAT16_REL
 
 
 def test_paper_preset_recovers_a_function_inside_the_basis(smooth_btf: BTF) -> None:

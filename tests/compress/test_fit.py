@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
+from tolerances import FIT_EXACT, FIT_REGULARIZED
 
 from btfquilt.compress import Basis, fit_matrix, fit_values
 from btfquilt.directions import DirectionSet, ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
-
-from .tolerances import FIT_EXACT, FIT_REGULARIZED
 
 
 @pytest.mark.parametrize("kind", ["sh", "hsh"])

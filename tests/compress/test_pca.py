@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
+from tolerances import PCA_SUBSPACE
 
 from btfquilt.compress import LocalBlocks, fit_pca
 from btfquilt.compress.quantize import dequantize, quantize
 from btfquilt.errors import BtfquiltError
-
-from .tolerances import PCA_SUBSPACE
 
 
 def _data(n: int = 3000, d: int = 200, rank: int = 6) -> np.ndarray:

@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 import pytest
+from tolerances import TILED_VS_MEMORY
 
 from btfquilt.btf import BTF, BTFWriter, open_btf
 from btfquilt.cli import main
@@ -13,8 +14,6 @@ from btfquilt.compress import compress, model_errors, preset
 from btfquilt.compress.tiled import compress_tiled, tiles_for, view_sample, view_sample_index
 from btfquilt.directions import ubo2003
 from btfquilt.errors import BtfquiltError
-
-from .tolerances import TILED_VS_MEMORY
 
 STAGES = {"view_stage": "pca", "view_components": 8, "texel_stage": "pca",
           "texel_components": 10, "quantization": "uint8"}  # fmt: skip
