@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+from interrupt import interruptible
 from PIL import Image
 
 from btfquilt.btf import open_btf
@@ -151,7 +152,7 @@ def test_ctrl_c_stops_cleanly_and_leaves_nothing(tmp_path, delay):
     import time
 
     out = tmp_path / "big.btf.zarr"
-    p = subprocess.Popen(
+    p = interruptible(
         [sys.executable, "-m", "btfquilt", "sample", "--size", "128", "-o", str(out)],
         stderr=subprocess.PIPE,
         text=True,

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from interrupt import interruptible
 
 from btfquilt.btf import BTF
 from btfquilt.cli import main
@@ -285,8 +286,8 @@ def test_view_serves_until_ctrl_c(material, browser):
 
     env = {**os.environ, "DISPLAY": ""}
     cmd = [sys.executable, "-m", "btfquilt", "view", str(material.bundle), "--no-browser"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)  # fmt: skip
+    proc = interruptible(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env)  # fmt: skip
     try:
         line = proc.stdout.readline()
         m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
