@@ -11,7 +11,7 @@ from tolerances import TILED_VS_MEMORY
 from btfquilt.btf import BTF, BTFWriter, open_btf
 from btfquilt.cli import main
 from btfquilt.compress import compress, model_errors, preset
-from btfquilt.compress.tiled import compress_tiled, tiles_for, view_sample, view_sample_index
+from btfquilt.compress.tiled import compress_tiled, tiles_for, view_sample
 from btfquilt.directions import ubo2003
 from btfquilt.errors import BtfquiltError
 
@@ -37,8 +37,8 @@ def test_tiles_cover_the_texture_once(smooth_btf: BTF) -> None:
     for r0, r1, c0, c1 in tiles:
         seen[r0:r1, c0:c1] += 1
     assert np.all(seen == 1) and len(tiles) == 3 * 3
-    idx = view_sample_index(tiles, smooth_btf.size[1])
-    assert len(set(idx.tolist())) == len(idx) and [s for _, s in view_sample(tiles)] == [1] * 9
+    picked = view_sample(tiles)
+    assert len({i for i, _ in picked}) == len(picked) and [s for _, s in picked] == [1] * 9
     with pytest.raises(BtfquiltError, match="tile"):
         tiles_for(smooth_btf, 0)
 

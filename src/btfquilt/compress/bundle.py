@@ -227,17 +227,8 @@ def _read_array(path: Path, name: str, spec: Any, verify: bool) -> NDArray[Any]:
     return np.memmap(f, dtype=DTYPES[dtype], mode="r", shape=tuple(shape))
 
 
-def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> CompressedBTF:
-    """Open a bundle, memory-mapping its arrays, after validating it (see the module docstring).
-
-    Parameters
-    ----------
-    path : path-like
-        The ``.btfc`` folder.
-    verify : bool
-        Check every file's SHA-256 (reads them once); sizes and shapes are always checked.
-    """
-    path = Path(path)
+def _manifest_of(path: Path) -> dict[str, Any]:
+    """The bundle's manifest, checked to be one (its version is checked by the caller)."""
     mpath = path / "manifest.json"
     if not mpath.is_file():
         raise BtfquiltError("not a material bundle (no manifest.json)", path=path)
@@ -249,6 +240,22 @@ def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Compres
         raise BtfquiltError(f"not valid JSON ({e})", path=mpath) from None
     if not isinstance(man, dict) or man.get("format") != FORMAT:
         raise BtfquiltError(f"expected format {FORMAT!r}", path=mpath, field="format")
+    return man
+
+
+def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> CompressedBTF:
+    """Open a bundle, memory-mapping its arrays, after validating it (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.btfc`` folder.
+    verify : bool
+        Check every file's SHA-256 (reads them once); sizes and shapes are always checked.
+    """
+    path = Path(path)
+    man = _manifest_of(path)
+    mpath = path / "manifest.json"
     version = man.get("version")
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         raise BtfquiltError(f"expected an integer version, got {version!r}", path=mpath,
@@ -357,21 +364,6 @@ QUILTING_MAP_META = ("patch", "overlap", "p", "seed", "tileable", "rule")
 
 if TYPE_CHECKING:
     from ..synth.quilting_map import QuiltingMap
-
-
-def _manifest_of(path: Path) -> dict[str, Any]:
-    mpath = path / "manifest.json"
-    if not mpath.is_file():
-        raise BtfquiltError("not a material bundle (no manifest.json)", path=path)
-    if mpath.stat().st_size > MAX_MANIFEST_BYTES:
-        raise BtfquiltError("manifest larger than 16 MiB", path=mpath)
-    try:
-        man = json.loads(mpath.read_text())
-    except (ValueError, UnicodeDecodeError) as e:
-        raise BtfquiltError(f"not valid JSON ({e})", path=mpath) from None
-    if not isinstance(man, dict) or man.get("format") != FORMAT:
-        raise BtfquiltError(f"expected format {FORMAT!r}", path=mpath, field="format")
-    return man
 
 
 def _bundle_sample_hash(path: Path, model: CompressedBTF | None) -> tuple[str, tuple[int, int]]:

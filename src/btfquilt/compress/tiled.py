@@ -93,17 +93,6 @@ def view_sample(tiles: Sequence[Tile]) -> list[tuple[int, int]]:
     return [(i, stride) for i in chosen]
 
 
-def view_sample_index(tiles: Sequence[Tile], width: int) -> NDArray[np.intp]:
-    """Flat (row-major over the texture) indices of the texels of :func:`view_sample`, in the
-    order the tiled path visits them."""
-    out = []
-    for i, stride in view_sample(tiles):
-        r0, r1, c0, c1 = tiles[i]
-        rows, cols = np.mgrid[r0:r1, c0:c1]
-        out.append((rows * width + cols).reshape(-1)[::stride])
-    return np.concatenate(out)
-
-
 # -- tasks (module-level, so that workers can unpickle them) --------------------------------------
 class _Local:
     """An in-memory (or lazily opened) BTF handed to threads as is (Dask does not traverse it)."""
