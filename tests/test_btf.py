@@ -6,7 +6,7 @@ import zarr
 from tolerances import TOL
 from zarr.storage import LocalStore
 
-from btfquilt.btf import BTF, BTFWriter, open_btf, store_bytes
+from btfquilt.btf import BTF, LIGHT_CHUNK, BTFWriter, open_btf, store_bytes
 from btfquilt.directions import ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
 
@@ -55,12 +55,12 @@ class CountingStore(LocalStore):
     ("select", "fraction"),
     [
         (lambda a: a[3], 1 / 4),  # one view of 4
-        (lambda a: a[:, 2], 1 / 3),  # one light of 3
+        (lambda a: a[:, 2], 1 / 2),  # one light: its group, the first of 2
         (lambda a: a[:, :, 128:256, 0:128], 1 / 4),  # one tile of 2 x 2
     ],
 )
 def test_partial_reads_touch_only_their_chunks(tmp_path, rng, select, fraction):
-    nv, nl, h = 4, 3, 256
+    nv, nl, h = 4, 2 * LIGHT_CHUNK, 256
     data = rng.random((nv, nl, h, h, 3), dtype=np.float32)
     BTF(data, uniform_hemisphere(nv), uniform_hemisphere(nl)).save(tmp_path / "b.btf.zarr")
     arr = zarr.open_group(store=CountingStore(str(tmp_path / "b.btf.zarr")), mode="r")["data"]
@@ -75,7 +75,7 @@ def test_layout_one_shard_per_view(tmp_path, rng):
     path = make_btf(rng, nv=3).save(tmp_path / "c.btf.zarr")
     arr = open_btf(path).data
     assert arr.shards == (1, 4, 24, 20, 3)
-    assert arr.chunks == (1, 1, 24, 20, 3)
+    assert arr.chunks == (1, 4, 24, 20, 3)  # all 4 lights: fewer than LIGHT_CHUNK
     attrs = json.loads((path / "zarr.json").read_text())["attributes"]
     assert attrs["btfquilt"] == {"format": "btf", "version": 1}
     assert attrs["color_space"] == "linear-srgb"

@@ -7,12 +7,12 @@ On disk a BTF is a Zarr v3 store, ``NAME.btf.zarr``::
                         "name", "color_space": "linear-srgb", "provenance": {...},
                         "views": {"name", "theta_deg": [...], "phi_deg": [...]}, "lights": {...}}
       data/            float16 or float32, shape (V, L, H, W, 3); one shard per view,
-                       inner chunks of (1, 1, 128, 128, 3)
+                       inner chunks of (1, 9, 128, 128, 3)
 
-so one view is one shard file, and one light or one tile of texels is a set of inner chunks that
-are read by byte range without decoding the rest. Values are linear RGB radiance under a distant
-light of unit irradiance (normal to the light), the cosine on the macro surface included, as in
-measured BTFs. Row 0 is the top row of the image.
+so one view is one shard file, and a group of 9 lights or one tile of texels is a set of inner
+chunks that are read by byte range without decoding the rest. Values are linear RGB radiance
+under a distant light of unit irradiance (normal to the light), the cosine on the macro surface
+included, as in measured BTFs. Row 0 is the top row of the image.
 """
 
 from __future__ import annotations
@@ -49,6 +49,15 @@ def _tile(n: int) -> int:
     Measured on 256x256 views: 64-texel chunks read a view at half the speed (per-chunk cost).
     """
     return min(128, n)
+
+
+#: Lights per inner chunk. zarr's cost per chunk dominates reading: measured on 256x256 views
+#: of 81 lights, 9 lights a chunk read a view twice as fast as 1, and a 128x128 tile of every
+#: light 2.7 times; 27 only 5 % faster than 9. One light then decodes 9: a few milliseconds.
+LIGHT_CHUNK = 9
+#: Blosc's LZ4 on bit planes: on half-float views of the built-in materials it packs as tightly
+#: as zstd (1.16:1) and decodes twice as fast, which is most of the time of reading a view.
+COMPRESSOR = zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle")
 
 
 @dataclass(eq=False)
@@ -274,9 +283,9 @@ class BTFWriter:
                     "data",
                     shape=(nv, nl, h, w, 3),
                     dtype=self._dtype,
-                    chunks=(1, 1, th, tw, 3),
+                    chunks=(1, min(LIGHT_CHUNK, nl), th, tw, 3),
                     shards=(1, nl, -(-h // th) * th, -(-w // tw) * tw, 3),
-                    compressors=zarr.codecs.BloscCodec(cname="zstd", clevel=1, shuffle="shuffle"),
+                    compressors=COMPRESSOR,
                     fill_value=0.0,
                 )
             self._output = stack.pop_all()  # from here on, __exit__ commits or cleans up
