@@ -6,10 +6,12 @@ all samples, held-out PSNR next to the raw-interpolation ceiling, compression ti
 and peak memory against the dense input; then, at 130:1 and 300:1, the paper's method (SH, best
 order 3..6, then texel PCA fitted to the budget, half floats) against ours (``balanced``,
 ``small``) and per-view PCA (Sattler 2003) where it reaches the size; PSNR by light and view
-elevation of ``balanced``. Prints tables, then one JSON line.
+elevation of ``balanced``. The held-out PSNR of each preset is shown beside that of its light fit
+alone (no view or texel stage), which separates the fit's interpolation from the rate's error.
+Prints tables, then one JSON line.
 
     python benchmarks/bench_compress.py [--stores DIR] [--materials beetle,pebbles] \
-        [--repeat 3] [--crop 0:128,0:128]
+        [--repeat 3] [--crop 0:128,0:128] [--presets-only]
 
 Stores are ``DIR/MATERIAL-256.btf.zarr`` (made with ``btfquilt sample`` when missing). The
 machine is shared: timings are noisy, so medians are reported.
@@ -68,8 +70,22 @@ def child(
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "b.btfc"
             rep = compress_to_bundle(btf, cfg, out, holdout=mode == "report", progress=False)
+        if mode == "report" and (cfg.view_stage, cfg.texel_stage) != ("none", "none"):
+            rep["psnr_heldout_light_fit"] = light_fit_heldout(btf, cfg)
     rep["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return rep
+
+
+def light_fit_heldout(btf: Any, cfg: Any) -> float:
+    """Held-out PSNR of the preset's light fit alone (its basis, order and transfer; no view
+    or texel stage, half floats): how well the fit interpolates, without the rate's error."""
+    from btfquilt.compress import compress
+    from btfquilt.compress.metrics import holdout_split, model_errors
+
+    light = cfg.with_(view_stage="none", texel_stage="none", quantization="float16")
+    fit, held = holdout_split(btf.lights)
+    model = compress(btf, light, light_index=fit.tolist(), progress=False)
+    return round(model_errors(model, btf, held, False).psnr(), 3)
 
 
 def run_child(
@@ -95,6 +111,24 @@ def per_view(store: str, crop: str | None) -> list[dict]:
     ]
 
 
+SUMMARY = (
+    "ratio",
+    "psnr",
+    "psnr_heldout",
+    "psnr_heldout_light_fit",
+    "psnr_heldout_raw_interpolation",
+    "seconds_median",
+    "seconds_runs",
+    "peak_rss_mib_max",
+    "psnr_by_light_theta",
+    "psnr_by_view_theta",
+)
+
+
+def _summary(r: dict) -> dict:
+    return {k: r.get(k) for k in SUMMARY}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--stores", default="/tmp/btfcache", help="folder of MATERIAL-256.btf.zarr")
@@ -102,6 +136,9 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=3, help="runs per preset (median time)")
     p.add_argument("--crop", help="ROW0:ROW1,COL0:COL1 of each store (a quicker run)")
     p.add_argument("--orders", default="3,4,5,6", help="SH orders tried for paper-at-budget")
+    p.add_argument(
+        "--presets-only", action="store_true", help="skip the budgets and per-view PCA (quicker)"
+    )
     p.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
@@ -147,15 +184,30 @@ def main() -> None:
             "compression alone (shared machine)"
         )
         print(
-            f"{'preset':10} {'ratio':>7} {'PSNR':>6} {'held-out':>8} {'ceiling':>7} "
-            f"{'time s':>7} {'peak MiB':>8} {'peak/dense8':>11}"
+            f"{'preset':10} {'ratio':>7} {'PSNR':>6} {'held-out':>8} {'light fit':>9} "
+            f"{'ceiling':>7} {'time s':>7} {'peak MiB':>8} {'peak/dense8':>11}"
         )
         for name, r in rows.items():
+            # The paper preset is a light fit alone: its held-out PSNR is that of its fit.
+            light = r.get("psnr_heldout_light_fit", r.get("psnr_heldout", 0))
             print(
                 f"{name:10} {r['ratio']:7.1f} {r['psnr']:6.2f} {r.get('psnr_heldout', 0):8.2f} "
-                f"{r.get('psnr_heldout_raw_interpolation', 0):7.2f} {r['seconds_median']:7.1f} "
-                f"{r['peak_rss_mib_max']:8.0f} {r['peak_rss_mib_max'] / dense_mib:11.2f}"
+                f"{light:9.2f} {r.get('psnr_heldout_raw_interpolation', 0):7.2f} "
+                f"{r['seconds_median']:7.1f} {r['peak_rss_mib_max']:8.0f} "
+                f"{r['peak_rss_mib_max'] / dense_mib:11.2f}"
             )
+        bal = rows["balanced"]
+        print(
+            "balanced, PSNR by light theta: "
+            + "  ".join(f"{x['theta_deg']:.0f}:{x['psnr']:.1f}" for x in bal["psnr_by_light_theta"])
+        )
+        print(
+            "balanced, PSNR by view theta:  "
+            + "  ".join(f"{x['theta_deg']:.0f}:{x['psnr']:.1f}" for x in bal["psnr_by_view_theta"])
+        )
+        results["materials"][mat] = {"presets": {n: _summary(r) for n, r in rows.items()}}
+        if a.presets_only:
+            continue
         pv = per_view(s, a.crop)
         budget_rows = []
         for budget, ours in zip(BUDGETS, ("balanced", "small"), strict=True):
@@ -189,36 +241,7 @@ def main() -> None:
             paper = f"n={r['paper_order']} {r['paper_psnr']:.2f} dB @ {r['paper_ratio']:.0f}:1"
             ours = f"{r['ours']} {r['ours_psnr']:.2f} @ {r['ours_ratio']:.0f}:1"
             print(f"{r['budget']:6.0f} {paper:>26} {ours:>22} {r['gain_db']:+6.2f} {pvs:>16}")
-        bal = rows["balanced"]
-        print(
-            "balanced, PSNR by light theta: "
-            + "  ".join(f"{x['theta_deg']:.0f}:{x['psnr']:.1f}" for x in bal["psnr_by_light_theta"])
-        )
-        print(
-            "balanced, PSNR by view theta:  "
-            + "  ".join(f"{x['theta_deg']:.0f}:{x['psnr']:.1f}" for x in bal["psnr_by_view_theta"])
-        )
-        results["materials"][mat] = {
-            "presets": {
-                n: {
-                    k: r.get(k)
-                    for k in (
-                        "ratio",
-                        "psnr",
-                        "psnr_heldout",
-                        "psnr_heldout_raw_interpolation",
-                        "seconds_median",
-                        "seconds_runs",
-                        "peak_rss_mib_max",
-                        "psnr_by_light_theta",
-                        "psnr_by_view_theta",
-                    )
-                }
-                for n, r in rows.items()
-            },
-            "budgets": budget_rows,
-            "per_view_pca": pv,
-        }
+        results["materials"][mat].update({"budgets": budget_rows, "per_view_pca": pv})
     results["balanced_target_s"] = 20
     results["time"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     print(json.dumps(results))
