@@ -14,7 +14,7 @@ from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
 from btfquilt.synth.cut import seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
-from btfquilt.synth.quilt import random_tiling
+from btfquilt.synth.quilt import TRIAL_SEAM_RATIO, random_tiling
 from btfquilt.synth.search import _pieces
 
 
@@ -234,6 +234,35 @@ def test_tileable_map_wraps_seamlessly(texture):
     plain.meta["tileable"] = True
     assert wrap_ratio(tiled, texture) < 1.5
     assert wrap_ratio(plain, texture) > 3 * wrap_ratio(tiled, texture)
+
+
+def stones(radius: int, seed: int, n: int = 64) -> np.ndarray:
+    """Discs of random colours on a grey ground, wrapping around the edges."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[:n, :n]
+    img = np.full((n, n, 3), 0.2, np.float32)
+    for _ in range(40):
+        cy, cx = rng.integers(0, n, 2)
+        dy, dx = (y - cy + n // 2) % n - n // 2, (x - cx + n // 2) % n - n // 2
+        img[np.hypot(dy, dx) < radius] = rng.random(3)
+    return img
+
+
+def test_automatic_overlap_widens_with_the_elements():
+    small, large = stones(5, 0), stones(9, 0)
+    a = quilt(small, (96, 96), 24, seed=0)
+    assert a.meta["overlap"] == 8  # a third of the patch, taken at once
+    assert [t["overlap"] for t in a.meta["overlap_trials"]] == [8]
+    b = quilt(large, (96, 96), 24, seed=0)
+    trials = b.meta["overlap_trials"]
+    assert [t["overlap"] for t in trials] == [8, 12, 15]
+    assert trials[0]["seam_ratio"] > TRIAL_SEAM_RATIO >= trials[-1]["seam_ratio"]
+    assert b.meta["overlap"] == 15
+    # The trials are right about the whole map: the wider overlap joins the stones better.
+    narrow = quilt(large, (96, 96), 24, 8, seed=0)
+    assert narrow.meta["overlap_trials"] is None  # an overlap given is used as it is
+    assert seam_ratio(b, large) < 0.7 * seam_ratio(narrow, large)
+    assert quilt(large, (96, 96), 24, seed=0).indices.tobytes() == b.indices.tobytes()
 
 
 def test_seam_rule_with_one_candidate_places_the_best_match(texture):

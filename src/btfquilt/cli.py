@@ -218,13 +218,19 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected N or WxH, got {text!r}") from None
 
 
+OVERLAP_HELP = (
+    "overlap in {} (default: the narrowest of 1/3, 1/2, 5/8 of the patch whose trial seams are "
+    "smooth enough)"
+)
+
+
 def _add_quilt_image(sub: Any) -> None:
     p = sub.add_parser("quilt-image", help="image quilting of a plain image (PNG, JPEG, ...)")
     p.add_argument("input", help="the sample image")
     p.add_argument("-o", "--output", required=True, help="output PNG")
     p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
     p.add_argument("--patch", type=int, default=32, help="patch edge in pixels (default 32)")
-    p.add_argument("--overlap", type=int, help="overlap in pixels (default patch / 6)")
+    p.add_argument("--overlap", type=int, help=OVERLAP_HELP.format("pixels"))
     p.add_argument(
         "--rule",
         choices=("paper", "efros-freeman"),
@@ -282,6 +288,7 @@ def _quilt_image(a: argparse.Namespace) -> dict[str, Any]:
         "size": list(qm.size),
         "patch": a.patch,
         "overlap": qm.meta["overlap"],
+        "overlap_trials": qm.meta["overlap_trials"],
         "seconds": round(seconds, 4),
         "seam_ratio": round(seam_ratio(qm, values), 4),
         "seam_ratio_random": round(seam_ratio(baseline, values), 4),
@@ -306,7 +313,7 @@ def _add_synthesize(sub: Any) -> None:
     )
     p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
     p.add_argument("--patch", type=int, default=32, help="patch edge in texels (default 32)")
-    p.add_argument("--overlap", type=int, help="overlap in texels (default patch / 3)")
+    p.add_argument("--overlap", type=int, help=OVERLAP_HELP.format("texels"))
     p.add_argument(
         "--rule", choices=("seam", "paper", "efros-freeman"), default="seam", help="patch choice"
     )
@@ -386,6 +393,7 @@ def _synthesize(a: argparse.Namespace) -> dict[str, Any]:
         "preview": None if shown is None else str(shown),
         "size": list(qm.size),
         "overlap": qm.meta["overlap"],
+        "overlap_trials": qm.meta["overlap_trials"],
         **report,
         "seam_ratio": round(btf_seam_ratio(model, qm), 4),
         "seam_ratio_random": round(btf_seam_ratio(model, baseline), 4),

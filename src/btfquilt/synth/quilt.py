@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from .._progress import progress_bar
 from ..errors import BtfquiltError
 from .cut import CUT_COSTS, cut_mask, seam_costs, seam_cut_mask
+from .metrics import seam_ratio
 from .quilting_map import QuiltingMap, sample_hash
 from .search import PatchSearch
 
@@ -50,9 +51,59 @@ CANDIDATES = 16  # short list of the rule "seam"
 CUT_JUMP = 0  # the seam cut moves freely from row to row
 
 
+#: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
+OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8)
+#: The trial's seam ratio (on the cut features) at which an overlap is taken.
+TRIAL_SEAM_RATIO = 1.3
+TRIAL_CELLS = 4  # patches a side of a trial
+TRIAL_SEEDS = 2
+
+
 def default_overlap(patch: int) -> int:
-    """The default overlap of ``patch``-texel patches: a third of them."""
+    """The narrowest overlap of ``patch``-texel patches: a third of them."""
     return max(1, round(patch / 3))
+
+
+def auto_overlap(
+    features: NDArray[np.float32],
+    patch: int,
+    cut_features: NDArray[np.float32] | None = None,
+    seed: int = 0,
+    **options: Any,
+) -> tuple[int, list[dict[str, float]]]:
+    """The narrowest overlap of :data:`OVERLAP_FRACTIONS` of the patch whose trial seams are
+    smooth enough, and the trials (overlap, seam ratio).
+
+    A trial quilts :data:`TRIAL_CELLS` x :data:`TRIAL_CELLS` patches (for each of
+    :data:`TRIAL_SEEDS` seeds) and measures the seam ratio on the cut features; the overlap is
+    taken when that is at most :data:`TRIAL_SEAM_RATIO`, else the next is tried (when none
+    passes, the one with the smoothest trial). How wide an overlap must be depends on the
+    material: the cut needs room to go around its elements. On the built-in 64x64 samples with
+    32-texel patches, beetle and weave take a third of the patch, pebbles (stones about 15
+    texels across) and leather 5/8 (leather 1/2 for some seeds); on their 256x256 samples with
+    64-texel patches, a third is wide enough for pebbles too. Quilting costs about as many
+    times more as there are patches: 2.8 times from 1/3 to 5/8; the trials add a few percent.
+    """
+    g = features if cut_features is None else cut_features
+    trials: list[dict[str, float]] = []
+    for fraction in OVERLAP_FRACTIONS:
+        overlap = max(1, min(patch - 1, round(patch * fraction)))
+        if trials and overlap <= trials[-1]["overlap"]:
+            continue
+        size = TRIAL_CELLS * (patch - overlap) + overlap
+        ratios = [
+            seam_ratio(
+                quilt(features, (size, size), patch, overlap, seed=seed + k,
+                      cut_features=cut_features, progress=False, **options),
+                g,
+            )
+            for k in range(TRIAL_SEEDS)
+        ]  # fmt: skip
+        trials.append({"overlap": overlap, "seam_ratio": round(float(np.mean(ratios)), 4)})
+        if trials[-1]["seam_ratio"] <= TRIAL_SEAM_RATIO:
+            break
+    best = min(trials, key=lambda t: t["seam_ratio"])  # the last, unless none passed
+    return int(best["overlap"]), trials
 
 
 MAX_INDEX = 65535  # uint16 indices
@@ -189,12 +240,12 @@ def quilt(
     size : (int, int)
         Output (rows, cols): any size.
     patch, overlap : int
-        Patch edge and overlap in texels. The overlap defaults to patch / 3, twice Efros and
-        Freeman's patch / 6: a wider overlap leaves the cut room to go around structures.
-        patch / 6 -> patch / 3 lowers the worst seam ratio of the built-in materials from 2.2
-        to 1.7, for 1.4 times the patches; patch / 2 lowers it to 1.59 and 5 / 8 of the patch
-        to 1.40 (all four then below 1.5), for 1.6 and 2.8 times the patches (and time) of
-        patch / 3, which is what the speed targets allow.
+        Patch edge and overlap in texels. The overlap defaults to the choice of
+        :func:`auto_overlap`: a third of the patch (twice Efros and Freeman's patch / 6) where
+        that joins smoothly, up to 5 / 8 of it where the material's elements need room for the
+        cut to go around them. patch / 6 -> patch / 3 lowers the worst seam ratio of the
+        built-in materials from 2.2 to 1.7, for 1.4 times the patches; patch / 2 lowers it to
+        1.59 and 5 / 8 to 1.40, for 1.6 and 2.8 times the patches (and time) of patch / 3.
     rule : str
         How a patch is chosen among the candidates: ``"seam"`` (default) cuts the
         ``candidates`` best matches (by the SSD of equation 1) and places the one whose cut
@@ -254,16 +305,32 @@ def quilt(
         raise BtfquiltError("expected the rows and columns of the features", field="cut_features")
     if g is not f and not np.all(np.isfinite(g)):
         raise BtfquiltError("non-finite values", field="cut_features")
-    overlap = default_overlap(patch) if overlap is None else overlap
     hs, ws = f.shape[:2]
     h, w = size
-    _validate((hs, ws), (h, w), patch, overlap, p, rule, tolerance, tileable)
+    narrowest = default_overlap(patch) if overlap is None else overlap
+    _validate((hs, ws), (h, w), patch, narrowest, p, rule, tolerance, tileable)
     if cut_cost not in CUT_COSTS:
         raise BtfquiltError(f"expected one of {CUT_COSTS}, got {cut_cost!r}", field="cut_cost")
     if candidates < 1:
         raise BtfquiltError(f"expected at least 1, got {candidates}", field="candidates")
     if cut_jump < 0:
         raise BtfquiltError(f"expected 0 (any) or more, got {cut_jump}", field="cut_jump")
+    trials = None
+    if overlap is None:
+        overlap, trials = auto_overlap(
+            f,
+            patch,
+            None if g is f else g,
+            seed,
+            rule=rule,
+            candidates=candidates,
+            p=p,
+            tolerance=tolerance,
+            sample_wraps=sample_wraps,
+            cut=cut,
+            cut_cost=cut_cost,
+            cut_jump=cut_jump,
+        )
 
     rng = np.random.default_rng(seed)
     search = PatchSearch(f, patch, wrap=sample_wraps)
@@ -345,6 +412,7 @@ def quilt(
         "sample_hash": sample_hash(f if identity is None else identity),
         "patch": patch,
         "overlap": overlap,
+        "overlap_trials": trials,
         "p": p,
         "rule": rule,
         "candidates": candidates,
