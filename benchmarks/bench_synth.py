@@ -7,7 +7,8 @@ Targets on the 2-core build machine:
 - a 256x256 sample to 4096x4096 with 64x64 patches: at most 30 s, growing about linearly with
   the output area (1024, 2048, 4096);
 - seam ratio at most 1.5 on the built-in materials with default parameters, below random tiling
-  (shown beside the paper's method: the old defaults).
+  (shown beside the paper's method: the old defaults), with the overlap the defaults chose for
+  each material and the time of the paper's experiment on it.
 
 Materials are sampled and compressed (preset ``paper``) once, in a temporary folder. Times are
 medians of repeated runs after a warm-up. Prints a table, then one JSON line.
@@ -93,11 +94,16 @@ def main() -> None:
         for name in MATERIALS:
             m = beetle if name == "beetle" else material(name, 64, tmp)
             qm, _ = synthesize(m, (256, 256), 32, seed=0, progress=False)
+            seconds = median_time(
+                lambda m=m: synthesize(m, (256, 256), 32, seed=0, progress=False), a.repeat
+            )
             old, _ = synthesize(m, (256, 256), 32, seed=0, progress=False, **PAPER)
             rnd = random_tiling(m.size, (256, 256), 32, qm.meta["overlap"], seed=0)
             rows.append(
                 {
                     "material": name,
+                    "overlap": qm.meta["overlap"],
+                    "seconds": round(seconds, 4),
                     "seam_ratio": round(btf_seam_ratio(m, qm), 3),
                     "seam_ratio_paper_method": round(btf_seam_ratio(m, old), 3),
                     "seam_ratio_random": round(btf_seam_ratio(m, rnd), 3),
@@ -105,11 +111,12 @@ def main() -> None:
             )
         result["seam_ratios"] = rows
         print("seam ratio, 64 -> 256, patch 32, seed 0 (target <= 1.5 with the defaults):")
-        print("  material  defaults  paper's method  random tiling")
+        print("  material  overlap  time s  defaults  paper's method  random tiling")
         for r in rows:
             print(
-                f"  {r['material']:8s}  {r['seam_ratio']:8.3f}"
-                f"  {r['seam_ratio_paper_method']:14.3f}  {r['seam_ratio_random']:13.3f}"
+                f"  {r['material']:8s}  {r['overlap']:7d}  {r['seconds']:6.3f}  "
+                f"{r['seam_ratio']:8.3f}  {r['seam_ratio_paper_method']:14.3f}  "
+                f"{r['seam_ratio_random']:13.3f}"
             )
 
         if not a.quick:
@@ -120,10 +127,10 @@ def main() -> None:
             scaling = {}
             for n in (1024, 2048, 4096):
                 t = time.perf_counter()
-                synthesize(big, (n, n), 64, None, seed=0, progress=False)
+                qm, _ = synthesize(big, (n, n), 64, None, seed=0, progress=False)
                 scaling[n] = time.perf_counter() - t
                 print(
-                    f"256 -> {n}, patch 64: {scaling[n]:.1f} s "
+                    f"256 -> {n}, patch 64, overlap {qm.meta['overlap']}: {scaling[n]:.1f} s "
                     f"({scaling[n] / (n / 1024) ** 2:.2f} s per 1024^2)"
                 )
             result["scaling_s"] = scaling
