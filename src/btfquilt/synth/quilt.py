@@ -316,8 +316,8 @@ def quilt(
         raise BtfquiltError("non-finite values", field="cut_features")
     hs, ws = f.shape[:2]
     h, w = size
-    narrowest = default_overlap(patch) if overlap is None else overlap
-    _validate((hs, ws), (h, w), patch, narrowest, p, rule, tolerance, tileable)
+    checked = default_overlap(patch) if overlap is None else overlap  # the trials only widen it
+    _validate((hs, ws), (h, w), patch, checked, p, rule, tolerance, tileable)
     if cut_cost not in CUT_COSTS:
         raise BtfquiltError(f"expected one of {CUT_COSTS}, got {cut_cost!r}", field="cut_cost")
     if candidates < 1:
