@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.typed import List
 from numpy.typing import NDArray
 
 __all__ = ["CUT_COSTS", "cut_mask", "seam_costs", "seam_cut_mask", "vertical_cut"]
@@ -142,42 +143,49 @@ def _old_strip(old, ok, orient, width):
 
 
 @njit(cache=True, fastmath=True)
-def _strip_pairs(o, o_ok, z_ok, z, across, down, up):
-    """The squared differences of the pairs a cut may join: across[k, b] old(k, b - 1) beside
-    new(k, b); down[k, j] new(k - 1, j) above old(k, j) (a boundary moving right across column
-    j); up[k, j] old(k - 1, j) above new(k, j) (moving left). Zero where a texel is missing."""
-    n, m1, nc = o.shape
-    for k in range(n):
-        for b in range(m1):
-            v = np.float32(0.0)
-            for ch in range(nc):
-                d = o[k, b, ch] - z[k, b, ch]
-                v += d * d
-            across[k, b] = v * o_ok[k, b] * z_ok[k, b]
-    for k in range(1, n):
-        for j in range(m1 - 1):
-            vd = np.float32(0.0)
-            vu = np.float32(0.0)
-            for ch in range(nc):
-                d = o[k, j + 1, ch] - z[k - 1, j, ch]
-                vd += d * d
-                d = o[k - 1, j + 1, ch] - z[k, j, ch]
-                vu += d * d
-            down[k, j] = vd * o_ok[k, j + 1] * z_ok[k - 1, j]
-            up[k, j] = vu * o_ok[k - 1, j + 1] * z_ok[k, j]
+def _row_pairs(o, o_ok, z_ok, z, k, across, down, up):
+    """The squared differences of the pairs a cut may join in row k: across[k, b] old(k, b - 1)
+    beside new(k, b); down[k, j] new(k - 1, j) above old(k, j) (a boundary moving right across
+    column j); up[k, j] old(k - 1, j) above new(k, j) (moving left). Zero where a texel is
+    missing."""
+    m1, nc = o.shape[1], o.shape[2]
+    for b in range(m1):
+        v = np.float32(0.0)
+        for ch in range(nc):
+            d = o[k, b, ch] - z[k, b, ch]
+            v += d * d
+        across[k, b] = v * o_ok[k, b] * z_ok[k, b]
+    if k == 0:
+        return
+    for j in range(m1 - 1):
+        vd = np.float32(0.0)
+        vu = np.float32(0.0)
+        for ch in range(nc):
+            d = o[k, j + 1, ch] - z[k - 1, j, ch]
+            vd += d * d
+            d = o[k - 1, j + 1, ch] - z[k, j, ch]
+            vu += d * d
+        down[k, j] = vd * o_ok[k, j + 1] * z_ok[k - 1, j]
+        up[k, j] = vu * o_ok[k - 1, j + 1] * z_ok[k, j]
 
 
 @njit(cache=True, fastmath=True)
-def _strip_dp(across, down, up, jump, path, acc, nxt, came):
-    """Equation (4) over the seam's pairs: the least total cost of a boundary moving at most
-    ``jump`` columns a row (0: any); the boundary per row is written to ``path`` when that has
-    room. ``acc``, ``nxt`` (m + 1) and ``came`` (n, m + 1) are scratch."""
+def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, limit):
+    """Equation (4) over the seam's pairs (computed a row at a time): the least total cost of a
+    boundary moving at most ``jump`` columns a row (0: any); the boundary per row is written to
+    ``path`` when that has room. Costs only grow row by row, so once every boundary costs at
+    least ``limit`` the strip is abandoned: inf. ``across``, ``down``, ``up``, ``came`` (n,
+    m + 1), ``acc`` and ``nxt`` (m + 1) are scratch."""
     n, m1 = across.shape
     keep = len(path) > 0
     free = jump <= 0 or jump >= m1 - 1
+    _row_pairs(o, o_ok, z_ok, z, 0, across, down, up)
     for b in range(m1):
         acc[b] = across[0, b]
     for k in range(1, n):
+        if acc.min() >= limit:
+            return np.inf
+        _row_pairs(o, o_ok, z_ok, z, k, across, down, up)
         if free and not keep:  # any move, cost only: two sweeps carrying the pairs crossed
             nxt[0] = acc[0]
             for b in range(1, m1):  # from the left: the boundary moved right across b - 1
@@ -243,28 +251,44 @@ def _gather(new, cy, cx, orient, ph, pw, z_ok, z):
 
 
 @njit(cache=True)
-def _seam_costs(old, ok, sample, corners, widths, jump, path):
+def _seam_costs(old, ok, sample, corners, widths, jump, path, bound):
     """Seam costs of patches of ``sample`` at ``corners``, summed over the strips; with one
-    corner and room in ``path`` (4, longest strip), also the boundaries of each strip."""
+    corner and room in ``path`` (4, longest strip), also the boundaries of each strip. With
+    ``bound``, only the cheapest is exact: a corner is abandoned once its cost reaches the
+    cheapest so far (inf, or a partial sum at least that), which leaves the argmin as it is."""
     ph, pw = old.shape[0] - 2, old.shape[1] - 2
-    out = np.zeros(len(corners))
-    none = np.empty(0, dtype=np.intp)
+    keep = path.shape[1] > 0
+    orients = List()
+    strips = List()  # per strip: its placed texels, then scratch (C-contiguous: vectorized)
     for orient in range(4):
-        if not widths[orient]:
-            continue
-        o, o_ok, z_ok = _old_strip(old, ok, orient, widths[orient])
-        z = np.zeros_like(o)
-        across = np.zeros(o_ok.shape, dtype=np.float32)
-        down = np.zeros(o_ok.shape, dtype=np.float32)
-        up = np.zeros(o_ok.shape, dtype=np.float32)
-        acc = np.empty(o_ok.shape[1])
-        nxt = np.empty(o_ok.shape[1])
-        came = np.zeros(o_ok.shape if path.shape[1] else (1, 1), dtype=np.intp)
-        for i in range(len(corners)):
-            _gather(sample, corners[i, 0], corners[i, 1], orient, ph, pw, z_ok, z)
-            _strip_pairs(o, o_ok, z_ok, z, across, down, up)
-            p = path[orient, : o.shape[0]] if path.shape[1] else none
-            out[i] += _strip_dp(across, down, up, jump, p, acc, nxt, came)
+        if widths[orient]:
+            o, o_ok, z_ok = _old_strip(old, ok, orient, widths[orient])
+            n, m1 = o_ok.shape
+            came = np.zeros((n, m1) if keep else (1, 1), dtype=np.intp)
+            scratch = (
+                np.zeros_like(o),
+                np.zeros_like(o_ok),
+                np.zeros_like(o_ok),
+                np.zeros_like(o_ok),
+            )
+            orients.append(orient)
+            strips.append((o, o_ok, z_ok, scratch, np.empty(m1), np.empty(m1), came))
+    out = np.zeros(len(corners))
+    best = np.inf
+    for i in range(len(corners)):
+        total = 0.0
+        for s in range(len(strips)):
+            o, o_ok, z_ok, (z, across, down, up), acc, nxt, came = strips[s]
+            _gather(sample, corners[i, 0], corners[i, 1], orients[s], ph, pw, z_ok, z)
+            p = path[orients[s], : o.shape[0]] if keep else path[orients[s], :0]
+            total += _strip_dp(
+                o, o_ok, z_ok, z, across, down, up, jump, p, acc, nxt, came, best - total
+            )
+            if total >= best:
+                break
+        out[i] = total
+        if bound and total < best:
+            best = total
     return out
 
 
@@ -282,14 +306,17 @@ def seam_costs(
     right: int = 0,
     bottom: int = 0,
     jump: int = 1,
+    bound: bool = False,
 ) -> NDArray[np.float64]:
     """The seam cost of the best cut (summed over the strips) for patches of ``sample`` with
     their corners at each of ``corners`` (n, 2), modulo the sample's size; see
-    :func:`seam_cut_mask` for the rest."""
+    :func:`seam_cut_mask` for the rest. With ``bound``, only the argmin is wanted: the others
+    are priced only until they reach the cheapest so far (then inf, or at least that), which
+    spares most of their pairs when the corners come best first."""
     c = np.ascontiguousarray(corners, dtype=np.intp).reshape(-1, 2)
     none = np.zeros((4, 0), dtype=np.intp)
     out: NDArray[np.float64] = _seam_costs(
-        old, ok, sample, c, _strips(left, right, top, bottom), jump, none
+        old, ok, sample, c, _strips(left, right, top, bottom), jump, none, bound
     )
     return out
 
@@ -324,7 +351,7 @@ def seam_cut_mask(
     widths = _strips(left, right, top, bottom)
     paths = np.zeros((4, max(ph, pw)), dtype=np.intp)
     corner = np.zeros((1, 2), dtype=np.intp)
-    _seam_costs(old, ok, np.ascontiguousarray(new), corner, widths, jump, paths)
+    _seam_costs(old, ok, np.ascontiguousarray(new), corner, widths, jump, paths, False)
     mask = np.ones((ph, pw), dtype=bool)
     for orient, width in enumerate(widths):
         if not width:

@@ -234,6 +234,7 @@ def quilt(
     cut_jump: int = CUT_JUMP,
     cut_features: NDArray[np.floating[Any]] | None = None,
     identity: NDArray[Any] | None = None,
+    search: PatchSearch | None = None,
     progress: bool | None = None,
 ) -> QuiltingMap:
     """Synthesize a Quilting Map of ``size`` from a feature image of the sample.
@@ -299,6 +300,9 @@ def quilt(
         Features for the boundary cut (equation 3, weights rho(i) alpha_j); default ``features``.
     identity : ndarray, optional
         What identifies the sample in the map's ``sample_hash`` (default: ``features``).
+    search : PatchSearch, optional
+        The search of these features, to reuse its transforms of the sample (the trials of
+        :func:`auto_overlap` and the map share one).
     progress : bool, optional
         Show a progress bar (default: on a terminal).
     """
@@ -324,6 +328,10 @@ def quilt(
         raise BtfquiltError(f"expected at least 1, got {candidates}", field="candidates")
     if cut_jump < 0:
         raise BtfquiltError(f"expected 0 (any) or more, got {cut_jump}", field="cut_jump")
+    if search is None:
+        search = PatchSearch(f, patch, wrap=sample_wraps)
+    elif search.patch != patch or search.wrap != sample_wraps or search.c != f.shape[2]:
+        raise BtfquiltError("a search made for other features or patches", field="search")
     trials = None
     if overlap is None:
         overlap, trials = auto_overlap(
@@ -331,6 +339,7 @@ def quilt(
             patch,
             None if g is f else g,
             seed,
+            search=search,
             rule=rule,
             candidates=candidates,
             p=p,
@@ -342,7 +351,6 @@ def quilt(
         )
 
     rng = np.random.default_rng(seed)
-    search = PatchSearch(f, patch, wrap=sample_wraps)
     span_r, span_c = search.positions
     ys, xs = _grid(h, patch, overlap, tileable), _grid(w, patch, overlap, tileable)
     # What is placed so far, in the features and the cut features. Where the features are the
@@ -393,7 +401,7 @@ def quilt(
                 short = np.argpartition(costs, n - 1)[:n] if n < costs.size else np.arange(n)
                 short = short[np.argsort(costs[short], kind="stable")]
                 corners = np.stack(np.divmod(short, span_c), axis=-1)
-                priced = seam_costs(old, placed, g, corners, jump=cut_jump, **strips)
+                priced = seam_costs(old, placed, g, corners, jump=cut_jump, bound=True, **strips)
                 pick = int(short[int(np.argmin(priced))])
             else:
                 if rule == "paper":
