@@ -162,6 +162,22 @@ def test_seam_cut_is_the_cheapest_boundary_by_its_pairs(rng, side, jump):
         assert cost == pytest.approx(best, abs=1e-4)
 
 
+def test_bounded_seam_costs_keep_the_cheapest(rng):
+    # An L-shaped overlap and a ring, many corners: the bound prices only what can still win.
+    sample = rng.random((40, 40, 3)).astype(np.float32)
+    for strips in ({"left": 4, "top": 3}, {"left": 3, "top": 3, "right": 2, "bottom": 2}):
+        old = rng.random((14, 14, 3)).astype(np.float32)
+        ok = np.ones((14, 14), dtype=bool)
+        corners = rng.integers(0, 40, (64, 2))
+        exact = seam_costs(old, ok, sample, corners, jump=0, **strips)
+        bounded = seam_costs(old, ok, sample, corners, jump=0, bound=True, **strips)
+        best = int(np.argmin(exact))
+        assert int(np.argmin(bounded)) == best
+        assert bounded[best] == exact[best]
+        assert np.all(bounded >= exact[best])
+        assert np.isinf(bounded).any()  # some were abandoned
+
+
 def test_cut_mask_keeps_the_old_output_only_inside_the_strips(rng):
     err = rng.random((16, 16))
     mask = cut_mask(err, left=4, top=3, right=2, bottom=5)
