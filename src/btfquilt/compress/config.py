@@ -127,7 +127,10 @@ _BALANCED = CompressionConfig(
     light_order=6,
     transfer="srgb",
     view_stage="pca",
-    view_components=16,
+    # View weights cost the texel PCA few components: 16 measured 1.3 to 3.5 dB lower at 130:1
+    # on the built-in materials (weave, whose highlights move across views, the most); 48 holds
+    # more than 2x the dense input in memory at 256x256 texels.
+    view_components=40,
     texel_stage="pca",
     quantization="uint8",
     target_ratio=130.0,  # the paper's own budget, 1 GB to 10 MB at 8 bits per sample
@@ -138,7 +141,7 @@ PRESETS: dict[str, CompressionConfig] = {
     # linear radiance (PRT style), stored as half floats.
     "paper": CompressionConfig(basis="sh", light_order=4, transfer="linear"),
     "balanced": _BALANCED,
-    "small": dataclasses.replace(_BALANCED, view_components=12, target_ratio=300.0),
+    "small": dataclasses.replace(_BALANCED, view_components=32, target_ratio=300.0),
 }
 
 
