@@ -127,9 +127,9 @@ _BALANCED = CompressionConfig(
     light_order=6,
     transfer="srgb",
     view_stage="pca",
-    # View weights cost the texel PCA few components: 16 measured 1.3 to 3.5 dB lower at 130:1
-    # on the built-in materials (weave, whose highlights move across views, the most); 48 holds
-    # more than 2x the dense input in memory at 256x256 texels.
+    # View weights cost the texel PCA few components: 16 measured 1.4 to 3.5 dB lower at 130:1
+    # on the built-in materials (weave, whose highlights move across views, the most), for 5 s
+    # less of 17; 48 holds more than 2x the dense input in memory at 256x256 texels.
     view_components=40,
     texel_stage="pca",
     quantization="uint8",
