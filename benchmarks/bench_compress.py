@@ -79,13 +79,10 @@ def child(
 def light_fit_heldout(btf: Any, cfg: Any) -> float:
     """Held-out PSNR of the preset's light fit alone (its basis, order and transfer; no view
     or texel stage, half floats): how well the fit interpolates, without the rate's error."""
-    from btfquilt.compress import compress
-    from btfquilt.compress.metrics import holdout_split, model_errors
+    from btfquilt.compress.run import heldout_psnr
 
     light = cfg.with_(view_stage="none", texel_stage="none", quantization="float16")
-    fit, held = holdout_split(btf.lights)
-    model = compress(btf, light, light_index=fit.tolist(), progress=False)
-    return round(model_errors(model, btf, held, False).psnr(), 3)
+    return heldout_psnr(btf, light)
 
 
 def run_child(

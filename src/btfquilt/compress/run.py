@@ -21,7 +21,7 @@ from .codec import compress, resolve
 from .config import CompressionConfig
 from .metrics import holdout_split, interpolation_errors, model_errors
 
-__all__ = ["compress_to_bundle", "compressor"]
+__all__ = ["compress_to_bundle", "compressor", "heldout_psnr"]
 
 
 @contextlib.contextmanager
@@ -53,6 +53,19 @@ def compressor(
         ) from None
     with client:
         yield lambda btf, config, **kw: compress_tiled(btf, config, tile=tile, client=client, **kw)
+
+
+def heldout_psnr(
+    btf: BTF,
+    config: CompressionConfig,
+    compress: Callable[..., Any] = compress,
+    progress: bool | None = None,
+) -> float:
+    """PSNR at the held-out lights of :func:`~.metrics.holdout_split` of ``config`` fitted on
+    the others."""
+    fit, held = holdout_split(btf.lights)
+    model = compress(btf, config, light_index=fit.tolist(), progress=progress)
+    return round(model_errors(model, btf, held, progress).psnr(), 3)
 
 
 def compress_to_bundle(
@@ -101,8 +114,7 @@ def _compress_to_bundle(
     if holdout:
         fit, held = holdout_split(btf.lights)
         if len(held) and len(fit) >= config.light_basis.count:
-            mh = compress(btf, config, light_index=fit.tolist(), progress=progress)
-            report["psnr_heldout"] = round(model_errors(mh, btf, held, progress).psnr(), 3)
+            report["psnr_heldout"] = heldout_psnr(btf, config, compress, progress)
             ceiling = interpolation_errors(btf, fit, held, progress).psnr()
             report["psnr_heldout_raw_interpolation"] = round(ceiling, 3)
             report["heldout_lights"] = len(held)
