@@ -14,7 +14,7 @@ from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
 from btfquilt.synth.cut import seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
-from btfquilt.synth.quilt import TRIAL_SEAM_RATIO, random_tiling
+from btfquilt.synth.quilt import TRIAL_PATCHES, TRIAL_SEAM_RATIO, random_tiling
 from btfquilt.synth.search import _pieces
 
 
@@ -271,14 +271,43 @@ def test_automatic_overlap_widens_with_the_elements():
     assert [t["overlap"] for t in a.meta["overlap_trials"]] == [8]
     b = quilt(large, (96, 96), 24, seed=0)
     trials = b.meta["overlap_trials"]
-    assert [t["overlap"] for t in trials] == [8, 12, 15]
+    assert [t["overlap"] for t in trials] == [8, 12]
     assert trials[0]["seam_ratio"] > TRIAL_SEAM_RATIO >= trials[-1]["seam_ratio"]
-    assert b.meta["overlap"] == 15
+    assert b.meta["overlap"] == 12
     # The trials are right about the whole map: the wider overlap joins the stones better.
     narrow = quilt(large, (96, 96), 24, 8, seed=0)
     assert narrow.meta["overlap_trials"] is None  # an overlap given is used as it is
     assert seam_ratio(b, large) < 0.7 * seam_ratio(narrow, large)
     assert quilt(large, (96, 96), 24, seed=0).indices.tobytes() == b.indices.tobytes()
+
+
+def test_overlap_trial_is_the_first_rows_of_the_map():
+    large = stones(9, 1)
+    qm = quilt(large, (200, 200), 24, seed=1)
+    trials = qm.meta["overlap_trials"]
+    assert len(trials) > 1 and trials[-1]["overlap"] == qm.meta["overlap"]
+    step = 24 - qm.meta["overlap"]
+    cols = -(-(200 - qm.meta["overlap"]) // step)
+    rows = max(2, -(-TRIAL_PATCHES // cols))
+    top = QuiltingMap(qm.indices[: rows * step], qm.patch_ids[: rows * step], qm.meta)
+    assert seam_ratio(top, large) == pytest.approx(trials[-1]["seam_ratio"], abs=1e-4)
+    # Placed again with the overlap given: the same map.
+    again = quilt(large, (200, 200), 24, qm.meta["overlap"], seed=1)
+    assert again.indices.tobytes() == qm.indices.tobytes()
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"tileable": True}, {"rule": "paper", "p": 0.5}, {"overlap": 0}, {"cut": False}],
+    ids=["defaults", "tileable", "paper", "no-overlap", "no-cut"],
+)
+def test_threads_make_the_same_map(texture, options):
+    one = quilt(texture, (150, 170), 24, seed=3, threads=1, **options)
+    for threads in (2, 3):
+        many = quilt(texture, (150, 170), 24, seed=3, threads=threads, **options)
+        assert many.indices.tobytes() == one.indices.tobytes()
+        assert many.patch_ids.tobytes() == one.patch_ids.tobytes()
+        assert many.meta == one.meta
 
 
 def test_seam_rule_with_one_candidate_places_the_best_match(texture):
@@ -397,3 +426,25 @@ def test_quilt_image_cli(tmp_path, capsys):
     assert code == 2 and "already exists" in capsys.readouterr().err
     code = main(["quilt-image", str(tmp_path / "missing.png"), "-o", str(tmp_path / "x.png")])
     assert code == 2 and "no such file" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_quilting_on_every_thread(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from interrupt import interruptible
+
+    m = make_material("weave", 128, seed=0)
+    Image.fromarray((m.albedo * 255).astype(np.uint8)).save(tmp_path / "in.png")
+    out = tmp_path / "out.png"
+    cmd = [sys.executable, "-m", "btfquilt", "quilt-image", str(tmp_path / "in.png")]
+    cmd += ["-o", str(out), "--size", "8000", "--overlap", "10"]
+    p = interruptible(cmd, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # well into the quilting (minutes in all), on its threads
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["in.png"]

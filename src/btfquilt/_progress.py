@@ -23,3 +23,12 @@ def progress_bar(
     yield from tqdm(
         items, total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True
     )
+
+
+def progress_counter(
+    total: int, *, desc: str = "", unit: str = "it", enabled: bool | None = None
+) -> tqdm:
+    """A bar to ``update`` by hand, where the work is not one loop; close it (a context
+    manager)."""
+    disable = None if enabled is None else not enabled
+    return tqdm(total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True)

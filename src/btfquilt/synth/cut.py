@@ -24,7 +24,7 @@ __all__ = ["CUT_COSTS", "cut_mask", "seam_costs", "seam_cut_mask", "vertical_cut
 CUT_COSTS = ("seam", "overlap")
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def vertical_cut(err: NDArray[np.float64]) -> NDArray[np.intp]:
     """The connected top-to-bottom path of least total error through ``err`` (h, w).
 
@@ -106,7 +106,7 @@ def cut_mask(
 # mirrored or transposed (``orient``: 0 left, 1 right, 2 top, 3 bottom).
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _frame(orient: int, ph: int, pw: int) -> tuple[int, int, int, int, int, int]:
     """Patch (row, col) of strip (row k, column b) is (i0 + k di_k + b di_b, j0 + k dj_k + b dj_b):
     the six coefficients for a strip on the left, right, top or bottom (``orient`` 0 to 3)."""
@@ -119,7 +119,7 @@ def _frame(orient: int, ph: int, pw: int) -> tuple[int, int, int, int, int, int]
     return ph - 1, 0, -1, 0, 1, 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _old_strip(old, ok, orient, width):
     """The placed texels of a strip: o[k, b + 1] is old(k, b) (b = -1: the texel before the
     strip), ``o_ok`` 1 where they are placed; ``z_ok`` 1 where the new patch has a texel (k, b).
@@ -142,7 +142,7 @@ def _old_strip(old, ok, orient, width):
     return o, o_ok, z_ok
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _row_pairs(o, o_ok, z_ok, z, k, across, down, up):
     """The squared differences of the pairs a cut may join in row k: across[k, b] old(k, b - 1)
     beside new(k, b); down[k, j] new(k - 1, j) above old(k, j) (a boundary moving right across
@@ -169,7 +169,7 @@ def _row_pairs(o, o_ok, z_ok, z, k, across, down, up):
         up[k, j] = vu * o_ok[k - 1, j + 1] * z_ok[k, j]
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, limit):
     """Equation (4) over the seam's pairs (computed a row at a time): the least total cost of a
     boundary moving at most ``jump`` columns a row (0: any); the boundary per row is written to
@@ -232,7 +232,7 @@ def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, li
     return acc[b]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gather(new, cy, cx, orient, ph, pw, z_ok, z):
     """z[k, b] = new(k, b) of the patch with its corner at (cy, cx) of ``new``."""
     n, m1, nc = z.shape
@@ -250,7 +250,7 @@ def _gather(new, cy, cx, orient, ph, pw, z_ok, z):
                     z[k, b, ch] = new[r, c, ch]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _seam_costs(old, ok, sample, corners, widths, jump, path, bound):
     """Seam costs of patches of ``sample`` at ``corners``, summed over the strips; with one
     corner and room in ``path`` (4, longest strip), also the boundaries of each strip. With

@@ -22,7 +22,7 @@ outputs, 32-texel patches, seeds 0 to 3, benchmarks/bench_synth.py), the seam ra
 paper's method (its features, overlap 6, rule ``paper``, overlap cut) is 1.9 / 3.1 / 1.0 / 2.7
 (beetle / pebbles / weave / leather); every default below lowers it, together (with the metric
 features of :func:`~.material.synthesize`) to 0.94 / 1.40 / 0.43 / 1.32 (random tiling on the
-same grid: 2.9 / 5.2 / 4.0 / 3.9), the last two with the wider overlap that :func:`auto_overlap`
+same grid: 2.9 / 5.2 / 4.0 / 3.9), the last two with the wider overlap that :func:`quilt`
 picks for them (at a third of the patch: 1.70 and 1.52). Each figure below is the change from
 these defaults at a third of the patch.
 
@@ -33,13 +33,16 @@ References
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from .._progress import progress_bar
+from .._progress import progress_counter
 from ..errors import BtfquiltError
 from .cut import CUT_COSTS, cut_mask, seam_costs, seam_cut_mask
 from .metrics import seam_ratio
@@ -55,10 +58,12 @@ CUT_JUMP = 0  # the seam cut moves freely from row to row
 
 #: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
 OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8)
-#: The trial's seam ratio (on the cut features) at which an overlap is taken.
+#: The seam ratio (on the cut features) of the first rows of patches at which an overlap is kept.
 TRIAL_SEAM_RATIO = 1.3
-TRIAL_CELLS = 4  # patches a side of a trial
-TRIAL_SEEDS = 2
+TRIAL_PATCHES = 64  # patches the choice looks at: the first rows (at least two) holding as many
+#: Threads placing patches, one row each: with a row waiting only for the patches above it, the
+#: rows go down the map in a wavefront.
+MAX_THREADS = 4
 
 
 def default_overlap(patch: int) -> int:
@@ -66,46 +71,19 @@ def default_overlap(patch: int) -> int:
     return max(1, round(patch / 3))
 
 
-def auto_overlap(
-    features: NDArray[np.float32],
-    patch: int,
-    cut_features: NDArray[np.float32] | None = None,
-    seed: int = 0,
-    **options: Any,
-) -> tuple[int, list[dict[str, float]]]:
-    """The narrowest overlap of :data:`OVERLAP_FRACTIONS` of the patch whose trial seams are
-    smooth enough, and the trials (overlap, seam ratio).
-
-    A trial quilts :data:`TRIAL_CELLS` x :data:`TRIAL_CELLS` patches (for each of
-    :data:`TRIAL_SEEDS` seeds) and measures the seam ratio on the cut features; the overlap is
-    taken when that is at most :data:`TRIAL_SEAM_RATIO`, else the next is tried (when none
-    passes, the one with the smoothest trial). How wide an overlap must be depends on the
-    material: the cut needs room to go around its elements. On the built-in 64x64 samples with
-    32-texel patches, beetle and weave take a third of the patch, pebbles (stones about 15
-    texels across) and leather 5/8 (leather 1/2 for some seeds); on their 256x256 samples with
-    64-texel patches, a third is wide enough for pebbles too. Quilting costs about as many
-    times more as there are patches: 2.8 times from 1/3 to 5/8; the trials add a few percent.
-    """
-    g = features if cut_features is None else cut_features
-    trials: list[dict[str, float]] = []
+def overlap_choices(patch: int) -> list[int]:
+    """The overlaps :data:`OVERLAP_FRACTIONS` of ``patch``, distinct, narrowest first."""
+    out: list[int] = []
     for fraction in OVERLAP_FRACTIONS:
         overlap = max(1, min(patch - 1, round(patch * fraction)))
-        if trials and overlap <= trials[-1]["overlap"]:
-            continue
-        size = TRIAL_CELLS * (patch - overlap) + overlap
-        ratios = [
-            seam_ratio(
-                quilt(features, (size, size), patch, overlap, seed=seed + k,
-                      cut_features=cut_features, progress=False, **options),
-                g,
-            )
-            for k in range(TRIAL_SEEDS)
-        ]  # fmt: skip
-        trials.append({"overlap": overlap, "seam_ratio": round(float(np.mean(ratios)), 4)})
-        if trials[-1]["seam_ratio"] <= TRIAL_SEAM_RATIO:
-            break
-    best = min(trials, key=lambda t: t["seam_ratio"])  # the last, unless none passed
-    return int(best["overlap"]), trials
+        if not out or overlap > out[-1]:
+            out.append(overlap)
+    return out
+
+
+def default_threads() -> int:
+    """Cores this process may run on, at most :data:`MAX_THREADS`."""
+    return max(1, min(MAX_THREADS, len(os.sched_getaffinity(0))))
 
 
 MAX_INDEX = 65535  # uint16 indices
@@ -148,7 +126,7 @@ def _inside(y: int, ph: int, h: int, x: int, pw: int, w: int) -> NDArray[np.bool
     return ((rows >= 0) & (rows < h))[:, None] & ((cols >= 0) & (cols < w))[None, :]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _place(canvas, cut_canvas, f, g, indices, patch_ids, filled, y, x, cy, cx, new, k):
     """Copy the new patch (corner (cy, cx) of the sample) to (y, x) of the output where ``new``
     is set, wrapping around both: its features, cut features, sample indices and patch id."""
@@ -235,6 +213,7 @@ def quilt(
     cut_features: NDArray[np.floating[Any]] | None = None,
     identity: NDArray[Any] | None = None,
     search: PatchSearch | None = None,
+    threads: int | None = None,
     progress: bool | None = None,
 ) -> QuiltingMap:
     """Synthesize a Quilting Map of ``size`` from a feature image of the sample.
@@ -250,10 +229,16 @@ def quilt(
     size : (int, int)
         Output (rows, cols): any size.
     patch, overlap : int
-        Patch edge and overlap in texels. The overlap defaults to the choice of
-        :func:`auto_overlap`: a third of the patch (twice Efros and Freeman's patch / 6) where
-        that joins smoothly, up to 5 / 8 of it where the material's elements need room for the
-        cut to go around them. patch / 6 -> patch / 3 lowers the worst seam ratio of the
+        Patch edge and overlap in texels. By default the overlap is chosen as the map is made:
+        the narrowest of :data:`OVERLAP_FRACTIONS` of the patch (a third: twice Efros and
+        Freeman's patch / 6) whose first rows of patches (:data:`TRIAL_PATCHES` of them) join
+        within a seam ratio of :data:`TRIAL_SEAM_RATIO` on the cut features; else those rows
+        are placed again with the next (when none passes, the smoothest is kept); the map's
+        ``overlap_trials`` lists them. How wide an overlap must be depends on the material:
+        the cut needs room to go around its elements. On the built-in 64x64 samples with
+        32-texel patches, beetle and weave take a third of the patch, pebbles (stones about 15
+        texels across) and leather 5/8; with 64-texel patches on their 256x256 samples, a third
+        is wide enough for pebbles too. patch / 6 -> patch / 3 lowers the worst seam ratio of the
         built-in materials from 2.2 to 1.7, for 1.4 times the patches; patch / 2 lowers it to
         1.59 and 5 / 8 to 1.40, for 1.6 and 2.8 times the patches (and time) of patch / 3.
     rule : str
@@ -301,8 +286,10 @@ def quilt(
     identity : ndarray, optional
         What identifies the sample in the map's ``sample_hash`` (default: ``features``).
     search : PatchSearch, optional
-        The search of these features, to reuse its transforms of the sample (the trials of
-        :func:`auto_overlap` and the map share one).
+        The search of these features, to reuse its transforms of the sample.
+    threads : int, optional
+        Threads placing patches (default: the cores, at most :data:`MAX_THREADS`); the map is
+        the same on any number.
     progress : bool, optional
         Show a progress bar (default: on a terminal).
     """
@@ -332,103 +319,44 @@ def quilt(
         search = PatchSearch(f, patch, wrap=sample_wraps)
     elif search.patch != patch or search.wrap != sample_wraps or search.c != f.shape[2]:
         raise BtfquiltError("a search made for other features or patches", field="search")
-    trials = None
-    if overlap is None:
-        overlap, trials = auto_overlap(
-            f,
-            patch,
-            None if g is f else g,
-            seed,
-            search=search,
-            rule=rule,
-            candidates=candidates,
-            p=p,
-            tolerance=tolerance,
-            sample_wraps=sample_wraps,
-            cut=cut,
-            cut_cost=cut_cost,
-            cut_jump=cut_jump,
-        )
+    if threads is not None and threads < 1:
+        raise BtfquiltError(f"expected at least 1, got {threads}", field="threads")
 
-    rng = np.random.default_rng(seed)
-    span_r, span_c = search.positions
-    ys, xs = _grid(h, patch, overlap, tileable), _grid(w, patch, overlap, tileable)
-    # What is placed so far, in the features and the cut features. Where the features are the
-    # leading channels of the cut features (as synthesize passes them), one canvas holds both.
-    nf = f.shape[2]
-    shared = g is not f and g.shape[2] >= nf and np.array_equal(g[..., :nf], f)
-    if g is f or shared:
-        cut_canvas = _zeros((h, w, g.shape[2]), np.float32)
-        canvas = cut_canvas[..., :nf]
-        main, main_src, extra, extra_src = cut_canvas, g, np.zeros((1, 1, 0), np.float32), g
-    else:
-        canvas = _zeros((h, w, nf), np.float32)
-        cut_canvas = _zeros((h, w, g.shape[2]), np.float32)
-        main, main_src, extra, extra_src = canvas, f, cut_canvas, g
-    filled = _zeros((h, w), np.bool_)
-    indices = _zeros((h, w, 2), np.uint16)
-    patch_ids = _zeros((h, w), np.uint32)
-    jobs = [(r, c) for r in range(len(ys)) for c in range(len(xs))]
-    seam = cut_cost == "seam"
+    def start(ov: int) -> _Quilt:
+        job = _Quilt(f, g, size, patch, ov, search, rule=rule, candidates=candidates, p=p,
+                     tolerance=tolerance, seed=seed, tileable=tileable, cut=cut,
+                     cut_cost=cut_cost, cut_jump=cut_jump)  # fmt: skip
+        bar.reset(total=job.patches)
+        return job
 
-    for k, (r, c) in enumerate(progress_bar(jobs, desc="quilt", unit="patch", enabled=progress)):
-        y, x = ys[r], xs[c]
-        ph, pw = (patch, patch) if tileable else (min(patch, h - y), min(patch, w - x))
-        out = _window(y, ph, h, x, pw, w)
-        mask = np.zeros((patch, patch), dtype=bool)
-        mask[:ph, :pw] = filled[out]
-        overlapping = bool(mask.any())
-        strips = {
-            "left": min(xs[c - 1] + patch - x, pw) if c > 0 else 0,
-            "top": min(ys[r - 1] + patch - y, ph) if r > 0 else 0,
-            "right": max(0, x + patch - w) if tileable and c == len(xs) - 1 else 0,
-            "bottom": max(0, y + patch - h) if tileable and r == len(ys) - 1 else 0,
-        }
-        if overlapping and ((cut and seam) or rule == "seam"):
-            around = _window(y - 1, ph + 2, h, x - 1, pw + 2, w, clip=not tileable)
-            old, placed = cut_canvas[around], filled[around]
-            if not (tileable or isinstance(around[0], slice)):  # none beyond the output's edge
-                placed = placed & _inside(y - 1, ph + 2, h, x - 1, pw + 2, w)
-
-        if not overlapping:
-            cy, cx = int(rng.integers(0, span_r)), int(rng.integers(0, span_c))
-        else:
-            template = np.zeros((patch, patch, f.shape[2]), dtype=np.float32)
-            template[:ph, :pw] = canvas[out]  # zero where nothing is placed yet
-            costs = search.costs(template, mask).ravel()
-            if rule == "seam":
-                n = min(candidates, costs.size)
-                short = np.argpartition(costs, n - 1)[:n] if n < costs.size else np.arange(n)
-                short = short[np.argsort(costs[short], kind="stable")]
-                corners = np.stack(np.divmod(short, span_c), axis=-1)
-                priced = seam_costs(old, placed, g, corners, jump=cut_jump, bound=True, **strips)
-                pick = int(short[int(np.argmin(priced))])
-            else:
-                if rule == "paper":
-                    limit = p * p * float(np.square(template).sum(dtype=np.float64))
-                else:
-                    limit = (1.0 + tolerance) ** 2 * float(costs.min())
-                ok = np.flatnonzero(costs <= limit)
-                pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
-            cy, cx = divmod(pick, span_c)
-
-        src = _window(cy, ph, hs, cx, pw, ws)
-        if cut and overlapping:
-            if seam:
-                new = seam_cut_mask(old, placed, g[src], jump=cut_jump, **strips)
-            else:
-                d = cut_canvas[out] - g[src]
-                new = cut_mask(np.einsum("ijc,ijc->ij", d, d).astype(np.float64), **strips)
-            new |= ~mask[:ph, :pw]  # never leave a texel unfilled
-        else:
-            new = np.ones((ph, pw), dtype=bool)
-        _place(main, extra, main_src, extra_src, indices, patch_ids, filled, y, x, cy, cx, new, k)
+    threads = default_threads() if threads is None else threads
+    choices = overlap_choices(patch) if overlap is None else [overlap]
+    trials: list[dict[str, float]] | None = [] if overlap is None else None
+    with (
+        ThreadPoolExecutor(1) as pool,
+        progress_counter(0, desc="quilt", unit="patch", enabled=progress) as bar,
+    ):
+        digest = pool.submit(sample_hash, f if identity is None else identity)  # meanwhile
+        for i, ov in enumerate(choices):
+            job = start(ov)
+            rows = len(job.ys) if trials is None else job.trial_rows()
+            job.run(0, rows, threads, bar)
+            if trials is not None:
+                trials.append({"overlap": ov, "seam_ratio": round(job.seam_ratio(rows), 4)})
+                if trials[-1]["seam_ratio"] > TRIAL_SEAM_RATIO and i + 1 < len(choices):
+                    continue
+                best = min(trials, key=lambda t: t["seam_ratio"])  # the last, unless none passed
+                if best is not trials[-1]:
+                    job, rows = start(int(best["overlap"])), 0
+            job.run(rows, len(job.ys), threads, bar)
+            break
+        sample_id = digest.result()
 
     meta = {
         "sample_shape": [hs, ws],
-        "sample_hash": sample_hash(f if identity is None else identity),
+        "sample_hash": sample_id,
         "patch": patch,
-        "overlap": overlap,
+        "overlap": job.overlap,
         "overlap_trials": trials,
         "p": p,
         "rule": rule,
@@ -441,7 +369,216 @@ def quilt(
         "cut_jump": cut_jump,
         "sample_wraps": sample_wraps,
     }
-    return QuiltingMap(indices, patch_ids, meta)
+    return QuiltingMap(job.indices, job.patch_ids, meta)
+
+
+class _Quilt:
+    """One map being quilted with one overlap: its canvases, and each patch chosen and placed
+    (:meth:`place`), on several threads at once where :meth:`run` keeps the patches apart."""
+
+    def __init__(
+        self,
+        f: NDArray[np.float32],
+        g: NDArray[np.float32],
+        size: tuple[int, int],
+        patch: int,
+        overlap: int,
+        search: PatchSearch,
+        *,
+        rule: str,
+        candidates: int,
+        p: float,
+        tolerance: float,
+        seed: int,
+        tileable: bool,
+        cut: bool,
+        cut_cost: str,
+        cut_jump: int,
+    ) -> None:
+        self.f, self.g, self.search = f, g, search
+        self.h, self.w = size
+        self.patch, self.overlap, self.tileable = patch, overlap, tileable
+        self.rule, self.candidates, self.p, self.tolerance = rule, candidates, p, tolerance
+        self.seed, self.cut, self.cut_jump = seed, cut, cut_jump
+        self.seam = cut_cost == "seam"
+        self.ys = _grid(self.h, patch, overlap, tileable)
+        self.xs = _grid(self.w, patch, overlap, tileable)
+        self.patches = len(self.ys) * len(self.xs)
+        self.placed = 0
+        h, w = size
+        # What is placed so far, in the features and the cut features. Where the features are
+        # the leading channels of the cut features (as synthesize passes them), one canvas holds
+        # both.
+        nf = f.shape[2]
+        shared = g is not f and g.shape[2] >= nf and np.array_equal(g[..., :nf], f)
+        if g is f or shared:
+            self.cut_canvas = _zeros((h, w, g.shape[2]), np.float32)
+            self.canvas = self.cut_canvas[..., :nf]
+            self.targets = (self.cut_canvas, g, np.zeros((1, 1, 0), np.float32), g)
+        else:
+            self.canvas = _zeros((h, w, nf), np.float32)
+            self.cut_canvas = _zeros((h, w, g.shape[2]), np.float32)
+            self.targets = (self.canvas, f, self.cut_canvas, g)
+        self.filled = _zeros((h, w), np.bool_)
+        self.indices = _zeros((h, w, 2), np.uint16)
+        self.patch_ids = _zeros((h, w), np.uint32)
+
+    def trial_rows(self) -> int:
+        """The first rows of patches (at least two) holding :data:`TRIAL_PATCHES`."""
+        return min(len(self.ys), max(2, -(-TRIAL_PATCHES // len(self.xs))))
+
+    def seam_ratio(self, rows: int) -> float:
+        """The seam ratio, on the cut features, of the first ``rows`` rows of patches, down to
+        where the next row's overlap starts: what the rest of the map leaves as it is (the wrap
+        of a tileable map aside)."""
+        bottom = self.h if rows == len(self.ys) else self.ys[rows]
+        meta = {"sample_shape": list(self.g.shape[:2]), "sample_wraps": self.search.wrap}
+        qm = QuiltingMap(self.indices[:bottom], self.patch_ids[:bottom], meta)
+        return seam_ratio(qm, self.g)
+
+    def _above(self) -> list[int]:
+        """For each column, how many patches of the row above must be placed before it: all
+        within a texel of it, so that no two patches placed at once read or write the same
+        texels (a tileable map's rows wrap around: there the whole row)."""
+        n = len(self.xs)
+        if self.tileable:
+            return [n] * n
+        return [
+            next((i for i, x in enumerate(self.xs) if x > xc + self.patch), n) for xc in self.xs
+        ]
+
+    def run(self, r0: int, r1: int, threads: int, bar: Any) -> None:
+        """Place the patches of rows ``r0`` .. ``r1`` - 1 (the rows above are placed): row r on
+        thread r mod ``threads`` (thread 0 the caller's, where an interrupt arrives), each patch
+        once the row above has placed those near it. The map is the same on any number of
+        threads."""
+        n, need = len(self.xs), self._above()
+        done = dict.fromkeys(range(r0 - 1, r1), 0)
+        done[r0 - 1] = n
+        cv = threading.Condition()
+        stop: list[BaseException | None] = []  # set: every thread returns at its next patch
+
+        def work(t: int) -> None:
+            for r in range(r0 + t, r1, threads):
+                for c in range(n):
+                    with cv:
+                        while done[r - 1] < need[c] and not stop:
+                            cv.wait()
+                        if stop:
+                            return
+                    self.place(r, c)
+                    with cv:
+                        done[r] = c + 1
+                        self.placed += 1
+                        cv.notify_all()
+                    if t == 0:
+                        bar.update(self.placed - bar.n)
+
+        def helper(t: int) -> None:
+            try:
+                work(t)
+            except BaseException as e:
+                with cv:
+                    stop.append(e)
+                    cv.notify_all()
+
+        helpers = [
+            threading.Thread(target=helper, args=(t,)) for t in range(1, min(threads, r1 - r0))
+        ]
+        for th in helpers:
+            th.start()
+        try:
+            work(0)
+            for th in helpers:
+                th.join()
+        finally:
+            with cv:
+                stop.append(None)
+                cv.notify_all()
+            for th in helpers:
+                th.join()
+        errors = [e for e in stop if e is not None]
+        if errors:
+            raise errors[0]
+        bar.update(self.placed - bar.n)
+
+    def place(self, r: int, c: int) -> None:
+        """Choose the patch of row ``r``, column ``c`` and place it."""
+        ys, xs, patch, h, w, tileable = self.ys, self.xs, self.patch, self.h, self.w, self.tileable
+        f, g, search, filled = self.f, self.g, self.search, self.filled
+        k = r * len(xs) + c
+        y, x = ys[r], xs[c]
+        ph, pw = (patch, patch) if tileable else (min(patch, h - y), min(patch, w - x))
+        out = _window(y, ph, h, x, pw, w)
+        mask = np.zeros((patch, patch), dtype=bool)
+        mask[:ph, :pw] = filled[out]
+        overlapping = bool(mask.any())
+        strips = {
+            "left": min(xs[c - 1] + patch - x, pw) if c > 0 else 0,
+            "top": min(ys[r - 1] + patch - y, ph) if r > 0 else 0,
+            "right": max(0, x + patch - w) if tileable and c == len(xs) - 1 else 0,
+            "bottom": max(0, y + patch - h) if tileable and r == len(ys) - 1 else 0,
+        }
+        if overlapping and ((self.cut and self.seam) or self.rule == "seam"):
+            around = _window(y - 1, ph + 2, h, x - 1, pw + 2, w, clip=not tileable)
+            old, placed = self.cut_canvas[around], filled[around]
+            if not (tileable or isinstance(around[0], slice)):  # none beyond the output's edge
+                placed = placed & _inside(y - 1, ph + 2, h, x - 1, pw + 2, w)
+
+        span_r, span_c = search.positions
+        if not overlapping:
+            rng = np.random.default_rng((self.seed, k))  # a stream per patch: any thread order
+            cy, cx = int(rng.integers(0, span_r)), int(rng.integers(0, span_c))
+        else:
+            template = np.zeros((patch, patch, f.shape[2]), dtype=np.float32)
+            template[:ph, :pw] = self.canvas[out]  # zero where nothing is placed yet
+            costs = search.costs(template, mask).ravel()
+            if self.rule == "seam":
+                m = min(self.candidates, costs.size)
+                short = np.argpartition(costs, m - 1)[:m] if m < costs.size else np.arange(m)
+                short = short[np.argsort(costs[short], kind="stable")]
+                corners = np.stack(np.divmod(short, span_c), axis=-1)
+                priced = seam_costs(
+                    old, placed, g, corners, jump=self.cut_jump, bound=True, **strips
+                )
+                pick = int(short[int(np.argmin(priced))])
+            else:
+                if self.rule == "paper":
+                    limit = self.p**2 * float(np.square(template).sum(dtype=np.float64))
+                else:
+                    limit = (1.0 + self.tolerance) ** 2 * float(costs.min())
+                ok = np.flatnonzero(costs <= limit)
+                rng = np.random.default_rng((self.seed, k))
+                pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
+            cy, cx = divmod(pick, span_c)
+
+        hs, ws = f.shape[:2]
+        src = _window(cy, ph, hs, cx, pw, ws)
+        if self.cut and overlapping:
+            if self.seam:
+                new = seam_cut_mask(old, placed, g[src], jump=self.cut_jump, **strips)
+            else:
+                d = self.cut_canvas[out] - g[src]
+                new = cut_mask(np.einsum("ijc,ijc->ij", d, d).astype(np.float64), **strips)
+            new |= ~mask[:ph, :pw]  # never leave a texel unfilled
+        else:
+            new = np.ones((ph, pw), dtype=bool)
+        main, main_src, extra, extra_src = self.targets
+        _place(
+            main,
+            extra,
+            main_src,
+            extra_src,
+            self.indices,
+            self.patch_ids,
+            filled,
+            y,
+            x,
+            cy,
+            cx,
+            new,
+            k,
+        )
 
 
 def random_tiling(

@@ -30,6 +30,7 @@ References
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,7 +51,7 @@ MAX_PLANS = 32
 WORKERS = 1
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _mac(s: C64, t: C64, out: C64) -> None:  # pragma: no cover - compiled
     """out[b, k] = sum_c s[b, c, k] * conj(t[c, k]): the channel sum of the correlation."""
     nb, nc, nk = s.shape
@@ -126,11 +127,18 @@ class _Plan:
         blocks = np.moveaxis(blocks, 0, 2).reshape(-1, nc, self.ay.n, self.ax.n)
         spectra = fft.rfft2(blocks, workers=WORKERS)
         self.spectra: C64 = np.ascontiguousarray(spectra.reshape(len(spectra), nc, -1))
-        # Work buffers, reused by every call.
-        kx = self.ax.n // 2 + 1
-        self._rows = np.zeros((nc, h, self.ax.n), dtype=np.float32)
-        self._cols = np.zeros((nc, self.ay.n, kx), dtype=np.complex64)
-        self._prod = np.empty((len(self.spectra), self.ay.n * kx), dtype=np.complex64)
+        self._local = threading.local()  # work buffers, reused by every call of a thread
+
+    def _buffers(self) -> tuple[F32, C64, C64]:
+        b = getattr(self._local, "buffers", None)
+        if b is None:
+            nc, kx = self.spectra.shape[1], self.ax.n // 2 + 1
+            b = self._local.buffers = (
+                np.zeros((nc, self.h, self.ax.n), dtype=np.float32),
+                np.zeros((nc, self.ay.n, kx), dtype=np.complex64),
+                np.empty((len(self.spectra), self.ay.n * kx), dtype=np.complex64),
+            )
+        return b
 
     @staticmethod
     def _indices(a: _Axis, length: int, wrap: bool) -> NDArray[np.intp]:
@@ -142,13 +150,11 @@ class _Plan:
     def correlate(self, template: F32) -> F32:
         """sum_c sum_m template[c, m] S_c(x + m) at positions ``positions``; template (C, h, w)."""
         ay, ax = self.ay, self.ax
-        rows = self._rows  # the template's h rows, zero-padded to the transform length
+        rows, f, prod = self._buffers()  # rows: the template's, zero-padded to the transform
         rows[:, :, : self.w] = template
-        f = self._cols
         f[:, : self.h] = fft.rfft(rows, axis=-1, workers=WORKERS)  # only the h template rows
         f[:, self.h :] = 0
         f = fft.fft(f, axis=-2, workers=WORKERS, overwrite_x=True)
-        prod = self._prod
         _mac(self.spectra, f.reshape(len(f), -1), prod)
         out = fft.irfft2(prod.reshape(-1, ay.n, ax.n // 2 + 1), s=(ay.n, ax.n), workers=WORKERS)
         out = out[:, : ay.step, : ax.step].reshape(ay.blocks, ax.blocks, ay.step, ax.step)
@@ -213,7 +219,7 @@ def _pieces(mask: NDArray[np.bool_]) -> list[tuple[int, int, int, int]]:
 class PatchSearch:
     """Masked SSD of a template against every position of a sample.
 
-    Not thread-safe: it keeps work buffers between calls.
+    Thread-safe: several threads may search at once (each with its own work buffers).
 
     Parameters
     ----------
@@ -243,10 +249,16 @@ class PatchSearch:
         self._channels = channels
         self._plans: dict[tuple[int, int], _Plan] = {}
         self._pieces: dict[bytes, list[tuple[int, int, int, int]]] = {}
+        self._lock = threading.RLock()  # over the caches
 
     def _plan(self, h: int, w: int) -> _Plan:
         plan = self._plans.get((h, w))
-        if plan is None:
+        if plan is not None:
+            return plan
+        with self._lock:
+            plan = self._plans.get((h, w))
+            if plan is not None:
+                return plan
             if len(self._plans) >= MAX_PLANS:
                 self._plans.pop(next(iter(self._plans)))
             # A rectangle of h rows correlates at every position where it lies in the sample.
