@@ -218,30 +218,48 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected N or WxH, got {text!r}") from None
 
 
-OVERLAP_HELP = (
-    "overlap in {} (default: the narrowest of 1/3, 1/2, 5/8 of the patch whose trial seams are "
-    "smooth enough)"
-)
+def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
+    """The options of the quilting itself, as ``quilt-image`` and ``synthesize`` share them."""
+    p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
+    p.add_argument("--patch", type=int, default=32, help=f"patch edge in {unit} (default 32)")
+    p.add_argument(
+        "--overlap",
+        type=int,
+        help=f"overlap in {unit} (default: the narrowest of 1/3, 1/2, 5/8 of the patch whose "
+        "first rows of patches join smoothly enough)",
+    )
+    p.add_argument(
+        "--rule",
+        choices=("seam", "paper", "efros-freeman"),
+        default="seam",
+        help="patch choice: the cheapest cut of the --candidates best matches (default), one "
+        "within --p of equation (2), or within --tolerance of the best",
+    )
+    p.add_argument("--candidates", type=int, default=16, help="short list of --rule seam")
+    p.add_argument("--p", type=float, default=0.1, help="tolerance p of equation (2)")
+    p.add_argument("--tolerance", type=float, default=0.1, help="Efros-Freeman tolerance")
+    p.add_argument("--cut-cost", choices=("seam", "overlap"), default="seam", help="cut price")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tileable", action="store_true", help="make the output tile seamlessly")
+
+
+def _quilt_options(a: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "rule": a.rule,
+        "candidates": a.candidates,
+        "p": a.p,
+        "tolerance": a.tolerance,
+        "cut_cost": a.cut_cost,
+        "seed": a.seed,
+        "tileable": a.tileable,
+    }
 
 
 def _add_quilt_image(sub: Any) -> None:
     p = sub.add_parser("quilt-image", help="image quilting of a plain image (PNG, JPEG, ...)")
     p.add_argument("input", help="the sample image")
     p.add_argument("-o", "--output", required=True, help="output PNG")
-    p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
-    p.add_argument("--patch", type=int, default=32, help="patch edge in pixels (default 32)")
-    p.add_argument("--overlap", type=int, help=OVERLAP_HELP.format("pixels"))
-    p.add_argument(
-        "--rule",
-        choices=("paper", "efros-freeman"),
-        default="efros-freeman",
-        help="candidate acceptance: equation (2) with --p, or within --tolerance of "
-        "the best (default)",
-    )
-    p.add_argument("--p", type=float, default=0.1, help="tolerance p of equation (2)")
-    p.add_argument("--tolerance", type=float, default=0.1, help="Efros-Freeman tolerance")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tileable", action="store_true", help="make the output tile seamlessly")
+    _add_quilt_options(p, "pixels")
     p.add_argument("--seams", help="also write the output with its seams drawn, as this PNG")
     p.add_argument("--map", help="also write the Quilting Map (.qmap.npz)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -262,17 +280,7 @@ def _quilt_image(a: argparse.Namespace) -> dict[str, Any]:
             check_output(out, a.force)
     image = load_image(a.input)
     t = time.perf_counter()
-    result, qm = quilt_image(
-        image,
-        a.size,
-        a.patch,
-        a.overlap,
-        p=a.p,
-        rule=a.rule,
-        tolerance=a.tolerance,
-        seed=a.seed,
-        tileable=a.tileable,
-    )
+    result, qm = quilt_image(image, a.size, a.patch, a.overlap, **_quilt_options(a))
     seconds = time.perf_counter() - t
     with atomic_file(a.output, a.force) as tmp:
         save_png(result, tmp)
@@ -311,18 +319,7 @@ def _add_synthesize(sub: Any) -> None:
         action="store_true",
         help="store the map in the bundle (quilting_map.bin); an existing one only with --force",
     )
-    p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
-    p.add_argument("--patch", type=int, default=32, help="patch edge in texels (default 32)")
-    p.add_argument("--overlap", type=int, help=OVERLAP_HELP.format("texels"))
-    p.add_argument(
-        "--rule", choices=("seam", "paper", "efros-freeman"), default="seam", help="patch choice"
-    )
-    p.add_argument("--candidates", type=int, default=16, help="short list of --rule seam")
-    p.add_argument("--p", type=float, default=0.1, help="tolerance p of equation (2)")
-    p.add_argument("--tolerance", type=float, default=0.1, help="Efros-Freeman tolerance")
-    p.add_argument("--cut-cost", choices=("seam", "overlap"), default="seam", help="cut price")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tileable", action="store_true", help="make the map tile seamlessly")
+    _add_quilt_options(p, "texels")
     p.add_argument("--features", choices=("metric", "paper"), default="metric")
     p.add_argument("--bands", type=int, default=2, help="light bands matched (paper features)")
     p.add_argument(
@@ -370,13 +367,7 @@ def _synthesize(a: argparse.Namespace) -> dict[str, Any]:
         bands=a.bands,
         max_theta_deg=a.max_theta,
         channels=a.channels,
-        rule=a.rule,
-        candidates=a.candidates,
-        p=a.p,
-        tolerance=a.tolerance,
-        cut_cost=a.cut_cost,
-        seed=a.seed,
-        tileable=a.tileable,
+        **_quilt_options(a),
     )
     qm.meta["material"] = str(bundle)
     if out is not None:
