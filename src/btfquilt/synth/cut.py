@@ -352,17 +352,27 @@ def seam_cut_mask(
     paths = np.zeros((4, max(ph, pw)), dtype=np.intp)
     corner = np.zeros((1, 2), dtype=np.intp)
     _seam_costs(old, ok, np.ascontiguousarray(new), corner, widths, jump, paths, False)
-    mask = np.ones((ph, pw), dtype=bool)
-    for orient, width in enumerate(widths):
-        if not width:
+    return _new_side(paths, widths, ph, pw)
+
+
+@njit(cache=True, nogil=True)
+def _new_side(paths, widths, ph, pw):
+    """Where the new patch shows: on its side of the boundary of every strip (``paths[orient,
+    k]``, the first new texel of row k of the strip, counted from the strip's outer edge)."""
+    mask = np.ones((ph, pw), dtype=np.bool_)
+    for orient in range(4):
+        if widths[orient] == 0:
             continue
-        path = paths[orient, : ph if orient < 2 else pw]
-        side = np.arange(pw if orient < 2 else ph)[None, :] >= path[:, None]  # (k, b): new
-        if orient == 1:
-            side = side[:, ::-1]
-        elif orient == 2:
-            side = side.T
-        elif orient == 3:
-            side = side.T[::-1]
-        mask &= side
+        for i in range(ph):
+            for j in range(pw):
+                if orient == 0:
+                    outside = j < paths[0, i]
+                elif orient == 1:
+                    outside = pw - 1 - j < paths[1, i]
+                elif orient == 2:
+                    outside = i < paths[2, j]
+                else:
+                    outside = ph - 1 - i < paths[3, j]
+                if outside:
+                    mask[i, j] = False
     return mask

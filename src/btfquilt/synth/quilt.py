@@ -21,7 +21,7 @@ Measured on the built-in materials (64x64 samples compressed with the preset ``p
 outputs, 32-texel patches, seeds 0 to 3, benchmarks/bench_synth.py), the seam ratio of the
 paper's method (its features, overlap 6, rule ``paper``, overlap cut) is 1.9 / 3.1 / 1.0 / 2.7
 (beetle / pebbles / weave / leather); every default below lowers it, together (with the metric
-features of :func:`~.material.synthesize`) to 0.94 / 1.40 / 0.43 / 1.32 (random tiling on the
+features of :func:`~.material.synthesize`) to 0.94 / 1.40 / 0.43 / 1.30 (random tiling on the
 same grid: 2.9 / 5.2 / 4.0 / 3.9), the last two with the wider overlap that :func:`quilt`
 picks for them (at a third of the patch: 1.70 and 1.52). Each figure below is the change from
 these defaults at a third of the patch.
