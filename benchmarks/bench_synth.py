@@ -11,7 +11,8 @@ Targets on the 2-core build machine:
   each material and the time of the paper's experiment on it.
 
 Materials are sampled and compressed (preset ``paper``) once, in a temporary folder. Times are
-medians of repeated runs after a warm-up. Prints a table, then one JSON line.
+medians of repeated runs after a warm-up, with the default threads (the cores, up to 4) and, for
+the three time targets, on one thread. Prints a table, then one JSON line.
 
     python benchmarks/bench_synth.py [--repeat 5] [--quick]
 """
@@ -34,7 +35,7 @@ from btfquilt.directions import ubo2003
 from btfquilt.sample import MATERIALS, make_material, sample_material
 from btfquilt.synth import quilt
 from btfquilt.synth.material import btf_seam_ratio, synthesize
-from btfquilt.synth.quilt import random_tiling
+from btfquilt.synth.quilt import default_threads, random_tiling
 
 
 def median_time(fn: Callable[[], Any], repeat: int) -> float:
@@ -69,12 +70,17 @@ def main() -> None:
         result["paper_experiment_s"] = median_time(
             lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False), a.repeat
         )
+        result["paper_experiment_one_thread_s"] = median_time(
+            lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False, threads=1),
+            a.repeat,
+        )
         result["paper_experiment_paper_method_s"] = median_time(
             lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False, **PAPER), a.repeat
         )
         print(
             f"paper experiment (beetle 64 -> 256, patch 32, defaults, features included): "
-            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s); the paper's method "
+            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s); on one thread "
+            f"{result['paper_experiment_one_thread_s']:.3f} s; the paper's method "
             f"{result['paper_experiment_paper_method_s']:.3f} s"
         )
 
@@ -82,12 +88,12 @@ def main() -> None:
         result["image_mode_s"] = median_time(
             lambda: quilt(grey, (256, 256), 32, seed=0, progress=False), a.repeat
         )
-        result["image_mode_overlap6_s"] = median_time(
-            lambda: quilt(grey, (256, 256), 32, 6, seed=0, progress=False), a.repeat
+        result["image_mode_one_thread_s"] = median_time(
+            lambda: quilt(grey, (256, 256), 32, seed=0, progress=False, threads=1), a.repeat
         )
         print(
             f"image mode (grey 128 -> 256, blocks 32, defaults): {result['image_mode_s']:.3f} s "
-            f"(target <= 0.1 s); with overlap 6 as before {result['image_mode_overlap6_s']:.3f} s"
+            f"(target <= 0.1 s); on one thread {result['image_mode_one_thread_s']:.3f} s"
         )
 
         rows = []
@@ -134,7 +140,15 @@ def main() -> None:
                     f"({scaling[n] / (n / 1024) ** 2:.2f} s per 1024^2)"
                 )
             result["scaling_s"] = scaling
-            print(f"target: 4096 <= 30 s; measured {scaling[4096]:.1f} s")
+            t = time.perf_counter()
+            synthesize(big, (4096, 4096), 64, None, seed=0, progress=False, threads=1)
+            result["4096_one_thread_s"] = time.perf_counter() - t
+            print(
+                f"target: 4096 <= 30 s; measured {scaling[4096]:.1f} s "
+                f"(on one thread {result['4096_one_thread_s']:.1f} s)"
+            )
+    result["threads"] = default_threads()
+    print(f"threads: {result['threads']}")
     print(json.dumps(result))
 
 
