@@ -106,19 +106,26 @@ def _cost(h: int, channels: int, ay: _Axis, ax: _Axis) -> float:
     return forward + mac + inverse + 2e5  # + the calls' own overhead
 
 
+def _best_axes(
+    shape: tuple[int, int, int], h: int, w: int, positions: tuple[int, int], wrap: bool
+) -> tuple[_Axis, _Axis, float]:
+    """The cheapest transform sizes for (h, w) templates against a sample of ``shape`` (C, H, W),
+    and their estimated cost."""
+    nc, hs, ws = shape
+    oy = _axis_options(hs, h, positions[0], wrap)
+    ox = _axis_options(ws, w, positions[1], wrap)
+    ay, ax = min(((a, b) for a in oy for b in ox), key=lambda ab: _cost(h, nc, ab[0], ab[1]))
+    return ay, ax, _cost(h, nc, ay, ax)
+
+
 class _Plan:
     """The correlation of the sample with templates of one rectangle shape (h, w)."""
 
     def __init__(self, channels: F32, h: int, w: int, positions: tuple[int, int], wrap: bool):
         nc, hs, ws = channels.shape
-        oy = _axis_options(hs, h, positions[0], wrap)
-        ox = _axis_options(ws, w, positions[1], wrap)
-        self.ay, self.ax = min(
-            ((a, b) for a in oy for b in ox), key=lambda ab: _cost(h, nc, ab[0], ab[1])
-        )
+        self.ay, self.ax, self.cost = _best_axes(channels.shape, h, w, positions, wrap)
         self.h, self.w = h, w
         self.positions = positions
-        self.cost = _cost(h, nc, self.ay, self.ax)
         rows = self._indices(self.ay, hs, wrap)  # (blocks, n), -1 beyond the sample
         cols = self._indices(self.ax, ws, wrap)
         padded = np.zeros((nc, hs + 1, ws + 1), dtype=np.float32)  # index -1: zeros
@@ -261,10 +268,18 @@ class PatchSearch:
                 return plan
             if len(self._plans) >= MAX_PLANS:
                 self._plans.pop(next(iter(self._plans)))
-            # A rectangle of h rows correlates at every position where it lies in the sample.
-            span = (self.h, self.w) if self.wrap else (self.h - h + 1, self.w - w + 1)
-            plan = self._plans[h, w] = _Plan(self._channels, int(h), int(w), span, self.wrap)
+            plan = self._plans[h, w] = _Plan(self._channels, h, w, self._span(h, w), self.wrap)
         return plan
+
+    def _span(self, h: int, w: int) -> tuple[int, int]:
+        """Positions of a rectangle of h x w: every one where it lies in the sample."""
+        return (self.h, self.w) if self.wrap else (self.h - h + 1, self.w - w + 1)
+
+    def _cost(self, h: int, w: int) -> float:
+        plan = self._plans.get((h, w))
+        if plan is not None:
+            return plan.cost
+        return _best_axes(self._channels.shape, h, w, self._span(h, w), self.wrap)[2]
 
     def pieces(self, mask: NDArray[np.bool_]) -> list[tuple[int, int, int, int]]:
         """The rectangles (row, col, h, w) the mask is correlated in (cached per mask)."""
@@ -274,8 +289,8 @@ class PatchSearch:
             found = _pieces(np.asarray(mask, dtype=bool))
             whole = _bbox(mask, 0, mask.shape[0], 0, mask.shape[1])
             if whole is not None and len(found) > 1:
-                split = sum(self._plan(p[2], p[3]).cost for p in found)
-                if self._plan(whole[2], whole[3]).cost <= split:
+                split = sum(self._cost(p[2], p[3]) for p in found)  # none built to compare
+                if self._cost(int(whole[2]), int(whole[3])) <= split:
                     y, x, h, w = (int(v) for v in whole)
                     found = [(y, x, h, w)]
             self._pieces[key] = found
