@@ -327,6 +327,7 @@ def quilt(
                      tolerance=tolerance, seed=seed, tileable=tileable, cut=cut,
                      cut_cost=cut_cost, cut_jump=cut_jump)  # fmt: skip
         bar.reset(total=job.patches)
+        bar.set_description_str(f"quilt, overlap {ov}")
         return job
 
     threads = default_threads() if threads is None else threads
