@@ -135,3 +135,23 @@ def from_half(src: np.ndarray, table: np.ndarray, out: np.ndarray) -> bool:  # p
                 finite &= (b & 0x7C00) != 0x7C00  # exponent all ones: inf or NaN
                 out[i, j, c] = table[b]
     return finite
+
+
+@numba.njit(cache=True, nogil=True)
+def half_to_float(bits: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``out = table[bits]`` for float16 bit patterns (n,) into float32 (measured a third to
+    two thirds of the time of numpy's conversion)."""
+    for i in range(bits.shape[0]):
+        out[i] = table[bits[i]]
+
+
+@numba.njit(cache=True, nogil=True)
+def bytes_to_float(
+    data: np.ndarray, offset: np.ndarray, scale: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover
+    """``out = offset + scale * (data / 255)`` for bytes (n, C), per channel, in one pass (the
+    float32 arithmetic of numpy's three)."""
+    inv = np.float32(1.0 / 255.0)
+    for i in range(data.shape[0]):
+        for j in range(data.shape[1]):
+            out[i, j] = offset[j] + scale[j] * (np.float32(data[i, j]) * inv)

@@ -4,12 +4,14 @@ multiply-add in the shader)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import BtfquiltError
+from . import _kernels
 
 __all__ = ["QUANTIZATIONS", "Quantized", "dequantize", "quantize"]
 
@@ -57,6 +59,21 @@ def dequantize(
     data: NDArray[np.generic], offset: NDArray[np.float32], scale: NDArray[np.float32]
 ) -> NDArray[np.float32]:
     """Inverse of :func:`quantize`: float32 of the shape of ``data``."""
-    if data.dtype == np.uint8:
-        return (offset + scale * (data.astype(np.float32) * np.float32(1 / 255))).astype(np.float32)
-    return np.asarray(data, dtype=np.float32)
+    a = np.ascontiguousarray(data)
+    out = np.empty(a.shape, np.float32)
+    if a.dtype == np.uint8:
+        c = a.shape[-1] if a.ndim else 1
+        _kernels.bytes_to_float(
+            a.reshape(-1, c), np.asarray(offset, np.float32), np.asarray(scale, np.float32),
+            out.reshape(-1, c),
+        )  # fmt: skip
+    elif a.dtype == np.float16:
+        _kernels.half_to_float(a.reshape(-1).view(np.uint16), _half_table(), out.reshape(-1))
+    else:
+        out[...] = a
+    return out
+
+
+@functools.cache
+def _half_table() -> NDArray[np.float32]:
+    return _kernels.half_table(False)
