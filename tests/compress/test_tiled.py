@@ -43,6 +43,17 @@ def test_tiles_cover_the_texture_once(smooth_btf: BTF) -> None:
         tiles_for(smooth_btf, 0)
 
 
+def test_view_sample_takes_every_column() -> None:
+    """The view statistics' stride shares no factor with the tile width: the texels taken shift
+    from row to row, so every column of the tile is sampled (a stride of 4 took every 4th)."""
+    tiles = [(r, r + 128, c, c + 128) for r in (0, 128) for c in (0, 128)]
+    [(i, stride)] = view_sample(tiles)
+    assert i == 0 and stride == 3  # 16384 texels // 4096 = 4 -> 3
+    cols = np.arange(128 * 128)[::stride] % 128
+    assert len(cols) >= 4096 and set(cols.tolist()) == set(range(128))
+    assert view_sample([(0, 200, 0, 75)]) == [(0, 2)]  # 15000 // 4096 = 3, a factor of 75
+
+
 def test_tiled_matches_in_memory(pebbles16) -> None:
     btf = open_btf(pebbles16)
     cfg = preset("paper").with_(light_order=3, **STAGES)

@@ -27,6 +27,7 @@ gathered coefficients (the output's size in float32).
 from __future__ import annotations
 
 import functools
+import math
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -83,13 +84,23 @@ def tiles_for(btf: BTF, edge: int | None = None) -> list[Tile]:
 def view_sample(tiles: Sequence[Tile]) -> list[tuple[int, int]]:
     """The texels of the view statistics: ``(tile index, stride)`` for a few tiles spread evenly
     over the list, every ``stride``-th texel of each (row-major within the tile), at least
-    :data:`VIEW_STATS_TEXELS` in all when the texture has that many."""
+    :data:`VIEW_STATS_TEXELS` in all when the texture has that many.
+
+    The stride shares no factor with the tiles' widths, so that the texels taken move along each
+    row from one row to the next: a stride that divides the width takes the same columns of every
+    row (4 of a 128-texel tile: a quarter of the columns), which aliases with a pattern whose
+    period is a multiple of it (weave's: its view basis, at 40 view weights, cost 0.34 dB at
+    130:1 against the Gram matrix of every texel; a stride of 3 or 5 costs nothing).
+    """
     sizes = [(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in tiles]
     per = max(sizes)
     n = min(len(tiles), -(-VIEW_STATS_TEXELS // per))
     chosen = sorted({round(i) for i in np.linspace(0, len(tiles) - 1, n)})
     total = sum(sizes[i] for i in chosen)
+    widths = {tiles[i][3] - tiles[i][2] for i in chosen}
     stride = max(1, total // VIEW_STATS_TEXELS)
+    while any(math.gcd(stride, w) > 1 for w in widths):
+        stride -= 1  # ends at 1 at the latest
     return [(i, stride) for i in chosen]
 
 
