@@ -44,3 +44,8 @@ PCA_SUBSPACE = 1e-4  # randomized subspace iteration vs exact eigenvectors (1 - 
 FLOAT16_REL = 2e-3  # half-float storage of the paper preset, relative to the value range
 DECODE_CONSISTENT = 1e-5  # evaluate() at sample directions vs reconstruct_view(), float32
 TILED_VS_MEMORY = 1e-4  # RMS, tiled vs in-memory path, relative to the value range
+#: The same with 8-bit codes: where principal variances are nearly equal (the big store's
+#: second to fourth), the paths' summation orders turn the components a little within their
+#: span, and the codes round differently, within the 8-bit step (measured 2.8e-4 there against
+#: the 8-bit rounding's own 1.1e-3; half floats 5e-5).
+TILED_VS_MEMORY_8BIT = 5e-4

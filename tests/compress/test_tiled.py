@@ -6,7 +6,7 @@ import logging
 
 import numpy as np
 import pytest
-from tolerances import TILED_VS_MEMORY
+from tolerances import TILED_VS_MEMORY, TILED_VS_MEMORY_8BIT
 
 from btfquilt.btf import BTF, BTFWriter, open_btf
 from btfquilt.cli import main
@@ -21,14 +21,16 @@ STAGES = {"view_stage": "pca", "view_components": 8, "texel_stage": "pca",
 
 def _close(a, b) -> None:
     """Same model up to summation order: 8-bit codes may flip by one step where a value lies on
-    a rounding boundary; the reconstructions agree in RMS."""
+    a rounding boundary; the reconstructions agree in RMS (within the 8-bit step for codes)."""
     ca, cb = np.asarray(a.coefficients), np.asarray(b.coefficients)
+    tol = TILED_VS_MEMORY
     if ca.dtype == np.uint8:
         diff = np.abs(ca.astype(int) - cb.astype(int))
         assert diff.max() <= 1 and diff.mean() < 1e-2
+        tol = TILED_VS_MEMORY_8BIT
     ra, rb = a.reconstruct().data, b.reconstruct().data
     scale = float(np.abs(ra).max())
-    assert np.sqrt(np.mean((ra - rb) ** 2)) <= TILED_VS_MEMORY * scale
+    assert np.sqrt(np.mean((ra - rb) ** 2)) <= tol * scale
 
 
 def test_tiles_cover_the_texture_once(smooth_btf: BTF) -> None:

@@ -99,12 +99,14 @@ class PCA:
     variances: F64
     total: float
 
-    def project(self, x: NDArray[np.floating], rows: int = 8192) -> F32:
+    def project(self, x: NDArray[np.floating], rows: int = 1024) -> F32:
         """Coefficients of rows ``x`` (n, D): shape (n, M), float32."""
         m = self.mean.astype(np.float32)
         c = self.components.T.astype(np.float32)
         out = np.empty((len(x), c.shape[1]), np.float32)
-        for s in range(0, len(x), rows):  # by row blocks: no centred copy of x
+        # By row blocks: no centred copy of x, and a block's (rows x D: 21 MB at 1024 x 5184)
+        # stays small next to it (8192 rows held 170 MB more than the compression's peak).
+        for s in range(0, len(x), rows):
             out[s : s + rows] = (x[s : s + rows] - m) @ c
         return out
 
