@@ -1,6 +1,7 @@
 """Image quilting on feature images (SPEC section 3, equations 1 to 4).
 
-Patches are placed in raster order. Each new patch is matched against the output already placed
+Patches are placed in raster order (each row on a thread of its own, as soon as the patches above
+it are placed: the map does not depend on the threads). Each new patch is matched against the output already placed
 under its footprint (the overlap: left, top, L-shaped, or also right/bottom across the wrap of a
 tileable map) at every position of the sample, by the FFT form of the SSD (:mod:`.search`). With
 features pre-multiplied by the square roots of the weights v_i sigma(j), the SSD over the N
