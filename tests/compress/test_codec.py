@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from tolerances import DECODE_CONSISTENT, FLOAT16_REL
+from tolerances import DECODE_CONSISTENT, FLOAT16_REL, TOL
 
 from btfquilt.btf import BTF, open_btf
 from btfquilt.compress import CompressionConfig, compress, model_errors, preset
@@ -131,3 +131,21 @@ def test_compress_leaves_an_in_memory_btf_unchanged(pebbles16) -> None:
     before = btf.data.copy()
     compress(btf, preset("balanced").with_(target_ratio=None, texel_components=8))
     np.testing.assert_array_equal(btf.data, before)  # the sRGB transfer works on copies
+
+
+@pytest.mark.parametrize("batch", [1, 7, 81])
+def test_view_batches_project_every_view_once(pebbles16, monkeypatch, batch) -> None:
+    """The streamed projection onto the view basis, a batch of views at a time (the last one
+    short), equals projecting every view's light coefficients at once."""
+    from btfquilt.compress import codec
+
+    btf = open_btf(pebbles16)
+    cfg = preset("balanced")
+    p = codec.fit_matrix(cfg.light_basis, btf.lights).astype(np.float32)
+    u = codec.view_basis(codec.view_gram(btf, p, None, "srgb", False), 12)
+    every = np.stack([codec.fit_view(btf, v, p, None, "srgb") for v in range(81)], axis=1)
+    ref = np.einsum("vj,nvkc->njkc", u, every).reshape(len(every), -1)
+    monkeypatch.setattr(codec, "VIEW_BATCH", batch)
+    got = codec.texel_vectors(btf, p, None, "srgb", u, False)
+    rtol = TOL["float32"]["rtol"]  # float32 sums in another order
+    np.testing.assert_allclose(got, ref, rtol=rtol, atol=rtol * float(np.abs(ref).max()))
