@@ -129,7 +129,9 @@ _BALANCED = CompressionConfig(
     view_stage="pca",
     # View weights cost the texel PCA few components: 16 measured 1.4 to 3.5 dB lower at 130:1
     # on the built-in materials (weave, whose highlights move across views, the most), for 5 s
-    # less of 17; 48 holds more than 2x the dense input in memory at 256x256 texels.
+    # less of 17. 48 measured weave 33.78 -> 34.22 dB (beetle, pebbles, leather within 0.05 dB)
+    # but beetle's held-out lights 25.50 -> 25.21 dB, for 1.8-1.9x the dense input's memory
+    # (40: 1.6-1.7x) and 1-2 s more (15-19 s at 40).
     view_components=40,
     texel_stage="pca",
     quantization="uint8",
