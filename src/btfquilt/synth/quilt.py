@@ -1,12 +1,12 @@
 """Image quilting on feature images (SPEC section 3, equations 1 to 4).
 
-Patches are placed in raster order (each row on a thread of its own, as soon as the patches above
-it are placed: the map does not depend on the threads). Each new patch is matched against the output already placed
-under its footprint (the overlap: left, top, L-shaped, or also right/bottom across the wrap of a
-tileable map) at every position of the sample, by the FFT form of the SSD (:mod:`.search`). With
-features pre-multiplied by the square roots of the weights v_i sigma(j), the SSD over the N
-overlap texels is N d^2 of equation (1), and the tolerance of equation (2) is
-N d_max^2 = p^2 sum |C1|^2.
+Patches are placed in raster order (each row on a thread of its own, as soon as the patches
+above it are placed: the map does not depend on the threads). Each new patch is matched against
+the output already placed under its footprint (the overlap: left, top, L-shaped, or also
+right/bottom across the wrap of a tileable map) at every position of the sample, by the FFT form
+of the SSD (:mod:`.search`). With features pre-multiplied by the square roots of the weights v_i
+sigma(j), the SSD over the N overlap texels is N d^2 of equation (1), and the tolerance of
+equation (2) is N d_max^2 = p^2 sum |C1|^2.
 
 Which candidate is placed depends on the rule. The paper's (``"paper"``) draws one acceptable
 candidate with the seeded generator (the best when none is acceptable); Efros and Freeman's
