@@ -69,9 +69,9 @@ PARTIAL_READERS = 4
 FIT_AHEAD = 4
 #: Views whose light coefficients are projected onto the view basis together: each pass adds
 #: to every texel vector, so fewer passes read them less often, but each view held is 27 MiB
-#: at 256x256 texels and HSH order 6. 8 views measured as fast as 16 (balanced, weave: 14-16 s)
-#: and held about 220 MiB less at the peak (2018-2057 MiB instead of 2235-2277); 4 held 90 MiB
-#: less again, about a second slower.
+#: at 256x256 texels and HSH order 6. 8 views measured as fast as 16 (balanced, weave, 3 runs
+#: each: 14-16 s against 15-17 s) and held about 220 MiB less at the peak (2018-2057 MiB instead
+#: of 2235-2277); 4 held 90 MiB less again, about a second slower.
 VIEW_BATCH = 8
 #: Texels per block of the light fit (a few MB of samples) and of the view projection.
 FIT_BLOCK = 2048

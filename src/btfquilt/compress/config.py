@@ -131,7 +131,7 @@ _BALANCED = CompressionConfig(
     # on the built-in materials (weave, whose highlights move across views, the most), for 5 s
     # less of 17. 48 measured weave 33.78 -> 34.22 dB (beetle, pebbles, leather within 0.05 dB)
     # but beetle's held-out lights 25.50 -> 25.21 dB, for 1.8-1.9x the dense input's memory
-    # (40: 1.6-1.7x) and 1-2 s more (15-19 s at 40).
+    # (40: 1.67-1.71x) and 1-2 s more (16-19 s at 40, shared machine).
     view_components=40,
     texel_stage="pca",
     quantization="uint8",
