@@ -67,11 +67,6 @@ TRIAL_PATCHES = 64  # patches the choice looks at: the first rows (at least two)
 MAX_THREADS = 4
 
 
-def default_overlap(patch: int) -> int:
-    """The narrowest overlap of ``patch``-texel patches: a third of them."""
-    return max(1, round(patch / 3))
-
-
 def overlap_choices(patch: int) -> list[int]:
     """The overlaps :data:`OVERLAP_FRACTIONS` of ``patch``, distinct, narrowest first."""
     out: list[int] = []
@@ -80,6 +75,11 @@ def overlap_choices(patch: int) -> list[int]:
         if not out or overlap > out[-1]:
             out.append(overlap)
     return out
+
+
+def default_overlap(patch: int) -> int:
+    """The narrowest overlap of ``patch``-texel patches: a third of them."""
+    return overlap_choices(patch)[0]
 
 
 def default_threads() -> int:
@@ -213,7 +213,6 @@ def quilt(
     cut_jump: int = CUT_JUMP,
     cut_features: NDArray[np.floating[Any]] | None = None,
     identity: NDArray[Any] | None = None,
-    search: PatchSearch | None = None,
     threads: int | None = None,
     progress: bool | None = None,
 ) -> QuiltingMap:
@@ -286,8 +285,6 @@ def quilt(
         Features for the boundary cut (equation 3, weights rho(i) alpha_j); default ``features``.
     identity : ndarray, optional
         What identifies the sample in the map's ``sample_hash`` (default: ``features``).
-    search : PatchSearch, optional
-        The search of these features, to reuse its transforms of the sample.
     threads : int, optional
         Threads placing patches (default: the cores, at most :data:`MAX_THREADS`); the map is
         the same on any number.
@@ -316,10 +313,6 @@ def quilt(
         raise BtfquiltError(f"expected at least 1, got {candidates}", field="candidates")
     if cut_jump < 0:
         raise BtfquiltError(f"expected 0 (any) or more, got {cut_jump}", field="cut_jump")
-    if search is None:
-        search = PatchSearch(f, patch, wrap=sample_wraps)
-    elif search.patch != patch or search.wrap != sample_wraps or search.c != f.shape[2]:
-        raise BtfquiltError("a search made for other features or patches", field="search")
     if threads is not None and threads < 1:
         raise BtfquiltError(f"expected at least 1, got {threads}", field="threads")
 
@@ -331,6 +324,7 @@ def quilt(
         bar.set_description_str(f"quilt, overlap {ov}")
         return job
 
+    search = PatchSearch(f, patch, wrap=sample_wraps)  # shared by the overlaps tried
     threads = default_threads() if threads is None else threads
     choices = overlap_choices(patch) if overlap is None else [overlap]
     trials: list[dict[str, float]] | None = [] if overlap is None else None
