@@ -19,10 +19,7 @@ def progress_bar(
     enabled: bool | None = None,
 ) -> Iterator[T]:
     """Iterate ``items`` with a bar; ``enabled=None`` shows it only when stderr is a terminal."""
-    disable = None if enabled is None else not enabled
-    yield from tqdm(
-        items, total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True
-    )
+    yield from _bar(items, total=total, desc=desc, unit=unit, enabled=enabled)
 
 
 def progress_counter(
@@ -30,5 +27,13 @@ def progress_counter(
 ) -> tqdm:
     """A bar to ``update`` by hand, where the work is not one loop; close it (a context
     manager)."""
+    return _bar(None, total=total, desc=desc, unit=unit, enabled=enabled)
+
+
+def _bar(
+    items: Iterable[T] | None, *, total: int | None, desc: str, unit: str, enabled: bool | None
+) -> tqdm:
     disable = None if enabled is None else not enabled
-    return tqdm(total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True)
+    return tqdm(
+        items, total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True
+    )

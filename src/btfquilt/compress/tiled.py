@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._blas import one_blas_thread
-from .._progress import progress_bar
+from .._progress import progress_bar, progress_counter
 from ..btf import BTF, open_btf
 from ..errors import BtfquiltError
 from .codec import (
@@ -210,16 +210,8 @@ class _Threads:
     def _compute(self, tasks: list[Any], desc: str) -> list[Any]:
         import dask
         from dask.callbacks import Callback
-        from tqdm.auto import tqdm
 
-        pb = tqdm(
-            total=len(tasks),
-            desc=desc,
-            unit="task",
-            leave=False,
-            dynamic_ncols=True,
-            disable=None if self.progress is None else not self.progress,
-        )
+        pb = progress_counter(len(tasks), desc=desc, unit="task", enabled=self.progress)
         names = {t.key for t in tasks}
 
         class _Bar(Callback):
