@@ -275,7 +275,8 @@ class PatchSearch:
         """Positions of a rectangle of h x w: every one where it lies in the sample."""
         return (self.h, self.w) if self.wrap else (self.h - h + 1, self.w - w + 1)
 
-    def _cost(self, h: int, w: int) -> float:
+    def _estimate(self, h: int, w: int) -> float:
+        """The cost model's time of correlating an h x w rectangle (without building it)."""
         plan = self._plans.get((h, w))
         if plan is not None:
             return plan.cost
@@ -289,8 +290,8 @@ class PatchSearch:
             found = _pieces(np.asarray(mask, dtype=bool))
             whole = _bbox(mask, 0, mask.shape[0], 0, mask.shape[1])
             if whole is not None and len(found) > 1:
-                split = sum(self._cost(p[2], p[3]) for p in found)  # none built to compare
-                if self._cost(int(whole[2]), int(whole[3])) <= split:
+                split = sum(self._estimate(p[2], p[3]) for p in found)  # none built to compare
+                if self._estimate(int(whole[2]), int(whole[3])) <= split:
                     y, x, h, w = (int(v) for v in whole)
                     found = [(y, x, h, w)]
             self._pieces[key] = found
