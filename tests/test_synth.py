@@ -14,7 +14,7 @@ from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
 from btfquilt.synth.cut import seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
-from btfquilt.synth.quilt import TRIAL_PATCHES, TRIAL_SEAM_RATIO, random_tiling
+from btfquilt.synth.quilt import TRIAL_PATCHES, TRIAL_SEAM_RATIO, _shortlist, random_tiling
 from btfquilt.synth.search import _pieces
 
 
@@ -59,6 +59,34 @@ def test_fast_search_equals_brute_force_for_any_mask(rng):
         fast = PatchSearch(sample, patch, wrap=bool(wrap)).costs(template, mask)
         slow = brute_force(sample, template, mask, patch, bool(wrap))
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * max(slow.max(), 1e-6))
+
+
+def test_shared_plans_serve_smaller_pieces_exactly(rng):
+    # A clipped patch at the output's edge is correlated in the interior patch's plan, with the
+    # same costs as brute force.
+    sample = rng.random((40, 36, 3), dtype=np.float32)
+    patch, overlap = 12, 4
+    search = PatchSearch(sample, patch)
+    interior = np.zeros((patch, patch), dtype=bool)
+    interior[:, :overlap] = interior[:overlap] = True
+    search.share([interior])
+    [(*_, shared)] = search.pieces(interior)
+    for ph, pw in [(patch, 9), (7, patch), (7, 9)]:
+        mask = np.zeros((patch, patch), dtype=bool)
+        mask[:ph, :pw] = interior[:ph, :pw]
+        assert [p[4] for p in search.pieces(mask)] == [shared]
+        template = rng.random((patch, patch, 3))
+        fast = search.costs(template, mask)
+        slow = brute_force(sample, template, mask, patch, False)
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * slow.max())
+
+
+def test_shortlist_is_the_cheapest_in_order(rng):
+    costs = rng.integers(0, 40, 500).astype(np.float64)  # many ties: the lower index first
+    best, corners = _shortlist(costs, 16, 25)
+    expected = np.argsort(costs, kind="stable")[:16]
+    assert best.tolist() == expected.tolist()
+    assert corners.tolist() == np.stack(np.divmod(expected, 25), axis=-1).tolist()
 
 
 def test_overlap_splits_into_disjoint_strips_that_hold_it(rng):

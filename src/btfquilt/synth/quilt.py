@@ -65,6 +65,12 @@ TRIAL_PATCHES = 64  # patches the choice looks at: the first rows (at least two)
 #: Threads placing patches, one row each: with a row waiting only for the patches above it, the
 #: rows go down the map in a wavefront.
 MAX_THREADS = 4
+#: The estimated cost of a patch's search (:meth:`.PatchSearch.estimate`, units of about 0.1 ns)
+#: from which threads pay: below it the Python between the compiled calls, which holds the
+#: interpreter lock, dominates, and one thread is faster. Measured on 2 cores, two threads
+#: against one: a 128x128 grey sample with 32-texel patches (1.3e6) 0.81x, a 64x64 sample of
+#: 12 channels (1.5e6) 1.14x, 256x256x3 with 64-texel patches (7.3e6) 1.61x.
+THREADED_COST = 1.5e6
 
 
 def overlap_choices(patch: int) -> list[int]:
@@ -110,21 +116,58 @@ def _zeros(shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
     return np.full(shape, 0, dtype=dtype)
 
 
-def _window(y: int, ph: int, h: int, x: int, pw: int, w: int, clip: bool = False) -> Index:
-    """Rows y .. y + ph and columns x .. x + pw of an (h, w) image, wrapping around its edges
-    (or, with ``clip``, repeating them): slices (views) where they stay inside, else a mesh."""
+def _window(y: int, ph: int, h: int, x: int, pw: int, w: int) -> Index:
+    """Rows y .. y + ph and columns x .. x + pw of an (h, w) image, wrapping around its edges:
+    slices (views) where they stay inside, else a mesh."""
     if 0 <= y and y + ph <= h and 0 <= x and x + pw <= w:
         return (slice(y, y + ph), slice(x, x + pw))
     rows, cols = y + np.arange(ph), x + np.arange(pw)
-    if clip:
-        return np.ix_(np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1))
     return np.ix_(rows % h, cols % w)
 
 
-def _inside(y: int, ph: int, h: int, x: int, pw: int, w: int) -> NDArray[np.bool_]:
-    """Which texels of that window lie inside the image."""
-    rows, cols = y + np.arange(ph), x + np.arange(pw)
-    return ((rows >= 0) & (rows < h))[:, None] & ((cols >= 0) & (cols < w))[None, :]
+@njit(cache=True, nogil=True)
+def _shortlist(costs, m, span_c):
+    """The ``m`` smallest of ``costs`` (ties: the lower index first), cheapest first, and their
+    corners (row, col) in positions ``span_c`` wide."""
+    best = np.empty(m, dtype=np.intp)
+    vals = np.empty(m)
+    n = 0
+    for i in range(costs.size):
+        v = costs[i]
+        if n == m and v >= vals[m - 1]:
+            continue
+        j = n if n < m else m - 1
+        while j > 0 and vals[j - 1] > v:
+            vals[j], best[j] = vals[j - 1], best[j - 1]
+            j -= 1
+        vals[j], best[j] = v, i
+        n = min(n + 1, m)
+    corners = np.empty((m, 2), dtype=np.intp)
+    for j in range(m):
+        corners[j, 0], corners[j, 1] = divmod(best[j], span_c)
+    return best, corners
+
+
+@njit(cache=True, nogil=True)
+def _footprint(canvas, filled, y, x, ph, pw, wrap):
+    """The output's ``canvas`` and ``filled`` over rows y .. y + ph, columns x .. x + pw,
+    wrapping around its edges (``wrap``) or else unfilled beyond them (the canvas there repeats
+    the edge)."""
+    h, w, nc = canvas.shape
+    old = np.empty((ph, pw, nc), dtype=canvas.dtype)
+    ok = np.empty((ph, pw), dtype=np.bool_)
+    for i in range(ph):
+        r = y + i
+        inside_r = 0 <= r < h
+        r = r % h if wrap else min(max(r, 0), h - 1)
+        for j in range(pw):
+            c = x + j
+            inside = inside_r and 0 <= c < w
+            c = c % w if wrap else min(max(c, 0), w - 1)
+            for ch in range(nc):
+                old[i, j, ch] = canvas[r, c, ch]
+            ok[i, j] = filled[r, c] and (wrap or inside)
+    return old, ok
 
 
 @njit(cache=True, nogil=True)
@@ -286,8 +329,9 @@ def quilt(
     identity : ndarray, optional
         What identifies the sample in the map's ``sample_hash`` (default: ``features``).
     threads : int, optional
-        Threads placing patches (default: the cores, at most :data:`MAX_THREADS`); the map is
-        the same on any number.
+        Threads placing patches (default: the cores, at most :data:`MAX_THREADS`, where a
+        patch's search costs enough for them to pay, :data:`THREADED_COST`; else one); the map
+        is the same on any number.
     progress : bool, optional
         Show a progress bar (default: on a terminal).
     """
@@ -325,7 +369,8 @@ def quilt(
         return job
 
     search = PatchSearch(f, patch, wrap=sample_wraps)  # shared by the overlaps tried
-    threads = default_threads() if threads is None else threads
+    if threads is None:
+        threads = default_threads() if search.estimate(patch, patch) >= THREADED_COST else 1
     choices = overlap_choices(patch) if overlap is None else [overlap]
     trials: list[dict[str, float]] | None = [] if overlap is None else None
     with (
@@ -418,6 +463,22 @@ class _Quilt:
         self.filled = _zeros((h, w), np.bool_)
         self.indices = _zeros((h, w, 2), np.uint16)
         self.patch_ids = _zeros((h, w), np.uint32)
+        search.share(self._first_masks())
+
+    def _first_masks(self) -> list[NDArray[np.bool_]]:
+        """The overlaps of the second patch of the first row, of the second row and next to it:
+        the pieces every interior patch is matched in."""
+        patch, masks = self.patch, []
+        left = self.xs[0] + patch - self.xs[1] if len(self.xs) > 1 else 0
+        top = self.ys[0] + patch - self.ys[1] if len(self.ys) > 1 else 0
+        ph, pw = min(patch, self.h), min(patch, self.w)
+        for a, b in ((left, 0), (0, top), (left, top)):
+            mask = np.zeros((patch, patch), dtype=bool)
+            mask[:ph, :a] = True
+            mask[:b, :pw] = True
+            if mask.any():
+                masks.append(mask)
+        return masks
 
     def trial_rows(self) -> int:
         """The first rows of patches (at least two) holding :data:`TRIAL_PATCHES`."""
@@ -516,10 +577,9 @@ class _Quilt:
             "bottom": max(0, y + patch - h) if tileable and r == len(ys) - 1 else 0,
         }
         if overlapping and ((self.cut and self.seam) or self.rule == "seam"):
-            around = _window(y - 1, ph + 2, h, x - 1, pw + 2, w, clip=not tileable)
-            old, placed = self.cut_canvas[around], filled[around]
-            if not (tileable or isinstance(around[0], slice)):  # none beyond the output's edge
-                placed = placed & _inside(y - 1, ph + 2, h, x - 1, pw + 2, w)
+            old, placed = _footprint(
+                self.cut_canvas, filled, y - 1, x - 1, ph + 2, pw + 2, tileable
+            )
 
         span_r, span_c = search.positions
         if not overlapping:
@@ -530,10 +590,7 @@ class _Quilt:
             template[:ph, :pw] = self.canvas[out]  # zero where nothing is placed yet
             costs = search.costs(template, mask).ravel()
             if self.rule == "seam":
-                m = min(self.candidates, costs.size)
-                short = np.argpartition(costs, m - 1)[:m] if m < costs.size else np.arange(m)
-                short = short[np.argsort(costs[short], kind="stable")]
-                corners = np.stack(np.divmod(short, span_c), axis=-1)
+                short, corners = _shortlist(costs, min(self.candidates, costs.size), span_c)
                 priced = seam_costs(
                     old, placed, g, corners, jump=self.cut_jump, bound=True, **strips
                 )

@@ -29,6 +29,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from dataclasses import dataclass
@@ -43,9 +44,14 @@ __all__ = ["PatchSearch"]
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 C64 = NDArray[np.complex64]
+Piece = tuple[int, int, int, int]  # a rectangle (row, col, h, w) of the patch
+Located = tuple[int, int, int, int, tuple[int, int]]  # a piece and the plan it is correlated in
 
 #: Rectangle shapes whose sample transforms are kept (each a few MiB for a 256x256 sample).
 MAX_PLANS = 32
+#: A piece may be correlated with a shared plan of a larger rectangle when that is estimated at
+#: most this much slower than a plan of its own (which costs a few correlations to build).
+REUSE = 1.25
 #: FFT threads: the transforms of one patch are small; two threads measured no faster on the
 #: two-core build machine, and one never waits for a busy core.
 WORKERS = 1
@@ -64,6 +70,63 @@ def _mac(s: C64, t: C64, out: C64) -> None:  # pragma: no cover - compiled
             tc = t[c]
             for k in range(nk):
                 o[k] += sc[k] * tc[k].conjugate()
+
+
+@njit(cache=True, nogil=True)
+def _load(template, mask, y, x, h, w, wp, rows):  # pragma: no cover - compiled
+    """rows[c, i, j] = (M T_c)(y + i, x + j) and rows[C] = -M/2 over the piece's h x w texels,
+    zero elsewhere in the plan's rectangle (rows.shape[1] x wp; the columns beyond it stay
+    zero); returns the piece's sum M |T|^2."""
+    nc1, hp = rows.shape[0], rows.shape[1]
+    norm = 0.0
+    for i in range(hp):
+        for j in range(wp):
+            m = i < h and j < w and mask[y + i, x + j]
+            for c in range(nc1 - 1):
+                v = template[y + i, x + j, c] if m else np.float32(0.0)
+                rows[c, i, j] = v
+                norm += float(v * v)
+            rows[nc1 - 1, i, j] = np.float32(-0.5) if m else np.float32(0.0)
+    return norm
+
+
+@njit(cache=True, nogil=True)
+def _add_blocks(out, step_y, step_x, blocks_x, span, y, x, wrap, acc):  # pragma: no cover
+    """acc[i, j] += corr[i + y, j + x] (modulo acc's shape when ``wrap``), where the rectangle's
+    correlation corr, over ``span`` positions, comes in overlap-save blocks: out[b] holds its
+    positions by * step_y + (0 .. step_y), bx * step_x + (0 .. step_x), b = by * blocks_x + bx."""
+    ny, nx = acc.shape
+    for b in range(out.shape[0]):
+        by, bx = divmod(b, blocks_x)
+        for iy in range(step_y):
+            r = by * step_y + iy
+            i = r - y
+            if r >= span[0]:
+                break
+            if wrap:
+                i %= ny
+            elif i < 0 or i >= ny:
+                continue
+            for ix in range(step_x):
+                s = bx * step_x + ix
+                j = s - x
+                if s >= span[1]:
+                    break
+                if wrap:
+                    j %= nx
+                elif j < 0 or j >= nx:
+                    continue
+                acc[i, j] += out[b, iy, ix]
+
+
+@njit(cache=True, nogil=True)
+def _finish(acc, norm):  # pragma: no cover - compiled
+    """acc = max(norm - 2 acc, 0): the SSD from the cross terms (round-off can dip below zero
+    at a perfect match)."""
+    for i in range(acc.shape[0]):
+        for j in range(acc.shape[1]):
+            v = norm - 2.0 * acc[i, j]
+            acc[i, j] = v if v > 0.0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -106,6 +169,7 @@ def _cost(h: int, channels: int, ay: _Axis, ax: _Axis) -> float:
     return forward + mac + inverse + 2e5  # + the calls' own overhead
 
 
+@functools.lru_cache(maxsize=1024)
 def _best_axes(
     shape: tuple[int, int, int], h: int, w: int, positions: tuple[int, int], wrap: bool
 ) -> tuple[_Axis, _Axis, float]:
@@ -125,7 +189,7 @@ class _Plan:
         nc, hs, ws = channels.shape
         self.ay, self.ax, self.cost = _best_axes(channels.shape, h, w, positions, wrap)
         self.h, self.w = h, w
-        self.positions = positions
+        self.positions, self.wrap = positions, wrap
         rows = self._indices(self.ay, hs, wrap)  # (blocks, n), -1 beyond the sample
         cols = self._indices(self.ax, ws, wrap)
         padded = np.zeros((nc, hs + 1, ws + 1), dtype=np.float32)  # index -1: zeros
@@ -154,36 +218,43 @@ class _Plan:
             return idx % length
         return np.where(idx < length, idx, -1)
 
-    def correlate(self, template: F32) -> F32:
-        """sum_c sum_m template[c, m] S_c(x + m) at positions ``positions``; template (C, h, w)."""
+    def correlate(self, template: F32, mask: NDArray[np.bool_], piece: Piece, acc: F64) -> float:
+        """Add the correlation of the ``piece`` (y, x, h, w) of ``template`` (patch, patch, C)
+        under ``mask`` to ``acc`` (the patch's positions): acc[p] += sum_c sum_m (M T_c)(m)
+        S_c(p + (y, x) + m) - 1/2 sum_m M(m) E(p + (y, x) + m), m over the piece. The piece
+        fits in the plan's rectangle, which leaves every position of the patch. Returns the
+        piece's sum M |T|^2."""
+        y, x, h, w = piece
         ay, ax = self.ay, self.ax
-        rows, f, prod = self._buffers()  # rows: the template's, zero-padded to the transform
-        rows[:, :, : self.w] = template
-        f[:, : self.h] = fft.rfft(rows, axis=-1, workers=WORKERS)  # only the h template rows
+        rows, f, prod = self._buffers()  # rows: the piece's, zero-padded to the transform
+        norm = _load(template, mask, y, x, h, w, self.w, rows)
+        f[:, : self.h] = fft.rfft(rows, axis=-1, workers=WORKERS)  # only the plan's rows
         f[:, self.h :] = 0
         f = fft.fft(f, axis=-2, workers=WORKERS, overwrite_x=True)
         _mac(self.spectra, f.reshape(len(f), -1), prod)
         out = fft.irfft2(prod.reshape(-1, ay.n, ax.n // 2 + 1), s=(ay.n, ax.n), workers=WORKERS)
-        out = out[:, : ay.step, : ax.step].reshape(ay.blocks, ax.blocks, ay.step, ax.step)
-        out = out.transpose(0, 2, 1, 3).reshape(ay.blocks * ay.step, ax.blocks * ax.step)
-        return out[: self.positions[0], : self.positions[1]]
+        _add_blocks(out, ay.step, ax.step, ax.blocks, self.positions, y, x, self.wrap, acc)
+        return float(norm)
 
 
-def _row_bands(mask: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Per row, the narrowest left band [0, l) and right band [w - r, w) holding its texels."""
+@njit(cache=True)
+def _row_bands(mask):  # pragma: no cover - compiled
+    """Per row, the narrowest left band [0, l) and right band [w - r, w) holding its texels:
+    the row cut at its widest gap (or at either end)."""
     h, w = mask.shape
     left = np.zeros(h, dtype=np.intp)
     right = np.zeros(h, dtype=np.intp)
     for i in range(h):
-        on = np.flatnonzero(mask[i])
-        if len(on) == 0:
+        prev, gap, cut = -1, -1, -1  # the widest gap so far: (cut, cut + gap) exclusive
+        for j in range(w + 1):
+            if j == w or mask[i, j]:
+                if j - prev > gap:
+                    gap, cut = j - prev, prev
+                prev = j
+        if gap == w + 1:  # an empty row
             continue
-        # Cut the row at its widest gap (or at either end).
-        edges = np.concatenate([[-1], on, [w]])
-        gaps = np.diff(edges)
-        k = int(np.argmax(gaps))
-        left[i] = edges[k] + 1
-        right[i] = w - edges[k + 1]
+        left[i] = cut + 1
+        right[i] = w - (cut + gap)
     return left, right
 
 
@@ -255,7 +326,8 @@ class PatchSearch:
         channels[self.c] = np.sum(s.astype(np.float64) ** 2, axis=-1)
         self._channels = channels
         self._plans: dict[tuple[int, int], _Plan] = {}
-        self._pieces: dict[bytes, list[tuple[int, int, int, int]]] = {}
+        self._shared: list[tuple[int, int]] = []  # plan shapes other pieces may use (share)
+        self._pieces: dict[tuple[tuple[int, ...], bytes], list[Located]] = {}
         self._lock = threading.RLock()  # over the caches
 
     def _plan(self, h: int, w: int) -> _Plan:
@@ -275,25 +347,51 @@ class PatchSearch:
         """Positions of a rectangle of h x w: every one where it lies in the sample."""
         return (self.h, self.w) if self.wrap else (self.h - h + 1, self.w - w + 1)
 
-    def _estimate(self, h: int, w: int) -> float:
+    def estimate(self, h: int, w: int) -> float:
         """The cost model's time of correlating an h x w rectangle (without building it)."""
         plan = self._plans.get((h, w))
         if plan is not None:
             return plan.cost
         return _best_axes(self._channels.shape, h, w, self._span(h, w), self.wrap)[2]
 
-    def pieces(self, mask: NDArray[np.bool_]) -> list[tuple[int, int, int, int]]:
-        """The rectangles (row, col, h, w) the mask is correlated in (cached per mask)."""
-        key = np.packbits(mask).tobytes() + np.array(mask.shape, np.int32).tobytes()
+    def share(self, masks: list[NDArray[np.bool_]]) -> None:
+        """Build the plans of these masks' pieces and let the pieces of later masks use them
+        (where :data:`REUSE` allows): one plan for the interior patches serves the clipped
+        patches at the output's edges. Only plans shared here are reused, so which plan a mask
+        gets never depends on what other threads built first."""
+        for mask in masks:
+            for *_, shape in self.pieces(mask):
+                self._plan(*shape)
+                if shape not in self._shared:
+                    self._shared.append(shape)
+
+    def _shape(self, piece: Piece) -> tuple[int, int]:
+        """The rectangle ``piece`` is correlated as: the cheapest shared plan that holds it and
+        leaves every position, when it costs at most :data:`REUSE` times a plan of its own."""
+        y, x, h, w = piece
+        own = self.estimate(h, w)
+        fits = [
+            (self.estimate(*s), s)
+            for s in self._shared
+            if h <= s[0] <= self.patch - y and w <= s[1] <= self.patch - x
+        ]
+        if fits and min(fits)[0] <= REUSE * own:
+            return min(fits)[1]
+        return (h, w)
+
+    def pieces(self, mask: NDArray[np.bool_]) -> list[Located]:
+        """The rectangles (row, col, h, w) the mask is correlated in, each with the shape of the
+        plan it is correlated with (cached per mask)."""
+        key = (mask.shape, mask.tobytes())
         found = self._pieces.get(key)
         if found is None:
-            found = _pieces(np.asarray(mask, dtype=bool))
+            rects = _pieces(np.asarray(mask, dtype=bool))
             whole = _bbox(mask, 0, mask.shape[0], 0, mask.shape[1])
-            if whole is not None and len(found) > 1:
-                split = sum(self._estimate(p[2], p[3]) for p in found)  # none built to compare
-                if self._estimate(int(whole[2]), int(whole[3])) <= split:
-                    y, x, h, w = (int(v) for v in whole)
-                    found = [(y, x, h, w)]
+            if whole is not None and len(rects) > 1:
+                split = sum(self.estimate(p[2], p[3]) for p in rects)
+                if self.estimate(int(whole[2]), int(whole[3])) <= split:
+                    rects = [(int(whole[0]), int(whole[1]), int(whole[2]), int(whole[3]))]
+            found = [(*r, self._shape(r)) for r in rects]
             self._pieces[key] = found
         return found
 
@@ -307,22 +405,9 @@ class PatchSearch:
         """
         mask = np.asarray(mask, dtype=bool)
         t = np.asarray(template, dtype=np.float32)
-        ny, nx = self.positions
-        cross: F64 | None = None
+        acc = np.zeros(self.positions)
         norm = 0.0
-        for y, x, h, w in self.pieces(mask):
-            m = mask[y : y + h, x : x + w]
-            piece = np.empty((self.c + 1, h, w), dtype=np.float32)
-            np.multiply(t[y : y + h, x : x + w].transpose(2, 0, 1), m, out=piece[: self.c])
-            piece[self.c] = -0.5 * m  # against E: -2 x (-1/2) sum_m M(m) E(x + m)
-            norm += float(np.square(piece[: self.c]).sum(dtype=np.float64))
-            corr = self._plan(h, w).correlate(piece)
-            if self.wrap:  # position x of the patch is position x + (y, x) of the rectangle
-                corr = np.roll(corr, (-y, -x), axis=(0, 1))
-            else:
-                corr = corr[y : y + ny, x : x + nx]
-            cross = corr.astype(np.float64) if cross is None else cross + corr
-        if cross is None:
-            return np.zeros((ny, nx))
-        ssd = norm - 2.0 * cross
-        return np.maximum(ssd, 0.0, out=ssd)  # round-off can dip below zero at a perfect match
+        for y, x, h, w, shape in self.pieces(mask):
+            norm += self._plan(*shape).correlate(t, mask, (y, x, h, w), acc)
+        _finish(acc, norm)
+        return acc
