@@ -12,7 +12,7 @@ from btfquilt.cli import main
 from btfquilt.errors import BtfquiltError
 from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
-from btfquilt.synth.cut import seam_costs, seam_cut_mask
+from btfquilt.synth.cut import seam_choice, seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
 from btfquilt.synth.quilt import TRIAL_PATCHES, TRIAL_SEAM_RATIO, _shortlist, random_tiling
 from btfquilt.synth.search import _pieces
@@ -204,6 +204,17 @@ def test_bounded_seam_costs_keep_the_cheapest(rng):
         assert bounded[best] == exact[best]
         assert np.all(bounded >= exact[best])
         assert np.isinf(bounded).any()  # some were abandoned
+        for jump in (0, 1):  # the choice in one pass: the same price, and the cheapest's cut
+            exact = seam_costs(old, ok, sample, corners, jump=jump, **strips)
+            priced, mask = seam_choice(old, ok, sample, corners, jump=jump, **strips)
+            best = int(np.argmin(exact))
+            assert int(np.argmin(priced)) == best and priced[best] == exact[best]
+            rows, cols = (
+                (corners[best, 0] + np.arange(12)) % 40,
+                (corners[best, 1] + np.arange(12)) % 40,
+            )
+            patch = sample[np.ix_(rows, cols)]
+            assert mask.tolist() == seam_cut_mask(old, ok, patch, jump=jump, **strips).tolist()
 
 
 def test_cut_mask_keeps_the_old_output_only_inside_the_strips(rng):

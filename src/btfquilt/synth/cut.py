@@ -19,7 +19,7 @@ from numba import njit
 from numba.typed import List
 from numpy.typing import NDArray
 
-__all__ = ["CUT_COSTS", "cut_mask", "seam_costs", "seam_cut_mask", "vertical_cut"]
+__all__ = ["CUT_COSTS", "cut_mask", "seam_choice", "seam_costs", "seam_cut_mask", "vertical_cut"]
 
 CUT_COSTS = ("seam", "overlap")
 
@@ -142,67 +142,132 @@ def _old_strip(old, ok, orient, width):
     return o, o_ok, z_ok
 
 
-@njit(cache=True, fastmath=True, nogil=True)
-def _row_pairs(o, o_ok, z_ok, z, k, across, down, up):
-    """The squared differences of the pairs a cut may join in row k: across[k, b] old(k, b - 1)
-    beside new(k, b); down[k, j] new(k - 1, j) above old(k, j) (a boundary moving right across
-    column j); up[k, j] old(k - 1, j) above new(k, j) (moving left). Zero where a texel is
-    missing."""
-    m1, nc = o.shape[1], o.shape[2]
-    for b in range(m1):
-        v = np.float32(0.0)
-        for ch in range(nc):
-            d = o[k, b, ch] - z[k, b, ch]
-            v += d * d
-        across[k, b] = v * o_ok[k, b] * z_ok[k, b]
-    if k == 0:
-        return
-    for j in range(m1 - 1):
-        vd = np.float32(0.0)
-        vu = np.float32(0.0)
-        for ch in range(nc):
-            d = o[k, j + 1, ch] - z[k - 1, j, ch]
-            vd += d * d
-            d = o[k - 1, j + 1, ch] - z[k, j, ch]
-            vu += d * d
-        down[k, j] = vd * o_ok[k, j + 1] * z_ok[k - 1, j]
-        up[k, j] = vu * o_ok[k - 1, j + 1] * z_ok[k, j]
+@njit(cache=True, nogil=True, inline="always")
+def _placement(new, corner, frame):
+    """Where row k, column b of a strip of the new patch lies in ``new``: (r0 + k dr_k + b dr_b,
+    c0 + k dc_k + b dc_b), modulo its size when ``wrap``; the patch's corner (row, col) is at
+    ``corner``, ``frame`` = (orient, ph, pw)."""
+    orient, ph, pw = frame
+    i0, dik, dib, j0, djk, djb = _frame(orient, ph, pw)
+    cy, cx = corner[0], corner[1]
+    wrap = cy + ph > new.shape[0] or cx + pw > new.shape[1]
+    return cy + i0, dik, dib, cx + j0, djk, djb, wrap
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _gather_row(new, at, z_ok, k, zk):
+    """zk[b] = new(k, b), the strip's row k of the new patch placed ``at`` (:func:`_placement`)."""
+    r0, drk, drb, c0, dck, dcb, wrap = at
+    hs, ws = new.shape[0], new.shape[1]
+    for b in range(zk.shape[0]):
+        if z_ok[k, b]:
+            r = r0 + k * drk + b * drb
+            c = c0 + k * dck + b * dcb
+            if wrap:
+                r, c = r % hs, c % ws
+            for ch in range(zk.shape[1]):
+                zk[b, ch] = new[r, c, ch]
+
+
+@njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _across(o, o_ok, z_ok, zk, k, b):
+    """old(k, b - 1) beside new(k, b): what a boundary before column b of row k joins."""
+    v = np.float32(0.0)
+    for ch in range(o.shape[2]):
+        d = o[k, b, ch] - zk[b, ch]
+        v += d * d
+    return v * o_ok[k, b] * z_ok[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _down(o, o_ok, z_ok, zp, k, j):
+    """new(k - 1, j) above old(k, j): what a boundary moving right across column j joins."""
+    v = np.float32(0.0)
+    for ch in range(o.shape[2]):
+        d = o[k, j + 1, ch] - zp[j, ch]
+        v += d * d
+    return v * o_ok[k, j + 1] * z_ok[k - 1, j]
+
+
+@njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _up(o, o_ok, z_ok, zk, k, j):
+    """old(k - 1, j) above new(k, j): what a boundary moving left across column j joins."""
+    v = np.float32(0.0)
+    for ch in range(o.shape[2]):
+        d = o[k - 1, j + 1, ch] - zk[j, ch]
+        v += d * d
+    return v * o_ok[k - 1, j + 1] * z_ok[k, j]
+
+
+@njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _low(acc):
+    low = acc[0]
+    for b in range(1, len(acc)):
+        low = min(low, acc[b])
+    return low
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, limit):
-    """Equation (4) over the seam's pairs (computed a row at a time): the least total cost of a
-    boundary moving at most ``jump`` columns a row (0: any); the boundary per row is written to
-    ``path`` when that has room. Costs only grow row by row, so once every boundary costs at
-    least ``limit`` the strip is abandoned: inf. ``across``, ``down``, ``up``, ``came`` (n,
-    m + 1), ``acc`` and ``nxt`` (m + 1) are scratch."""
-    n, m1 = across.shape
-    keep = len(path) > 0
-    free = jump <= 0 or jump >= m1 - 1
-    _row_pairs(o, o_ok, z_ok, z, 0, across, down, up)
-    for b in range(m1):
-        acc[b] = across[0, b]
-    for k in range(1, n):
-        if acc.min() >= limit:
+def _free_cost(o, o_ok, z_ok, new, corner, frame, z, acc, nxt, limit):
+    """The cost alone of :func:`_strip_dp` for boundaries that move freely (the default):
+    two sweeps a row, carrying the pairs crossed."""
+    n, m1 = o.shape[0], o.shape[1]
+    at = _placement(new, corner, frame)
+    for k in range(n):
+        zk, zp = z[k & 1], z[(k + 1) & 1]
+        _gather_row(new, at, z_ok, k, zk)
+        if k == 0:
+            for b in range(m1):
+                acc[b] = _across(o, o_ok, z_ok, zk, 0, b)
+            continue
+        if _low(acc) >= limit:
             return np.inf
-        _row_pairs(o, o_ok, z_ok, z, k, across, down, up)
-        if free and not keep:  # any move, cost only: two sweeps carrying the pairs crossed
-            nxt[0] = acc[0]
-            for b in range(1, m1):  # from the left: the boundary moved right across b - 1
-                nxt[b] = min(acc[b], nxt[b - 1] + down[k, b - 1])
-            for b in range(m1 - 2, -1, -1):  # from the right: moved left across b
-                nxt[b] = min(nxt[b], nxt[b + 1] + up[k, b])
-        elif free:  # the same, remembering where each boundary came from
+        nxt[0] = acc[0]
+        for b in range(1, m1):  # from the left: the boundary moved right across b - 1
+            nxt[b] = min(acc[b], nxt[b - 1] + _down(o, o_ok, z_ok, zp, k, b - 1))
+        for b in range(m1 - 2, -1, -1):  # from the right: moved left across b
+            nxt[b] = min(nxt[b], nxt[b + 1] + _up(o, o_ok, z_ok, zk, k, b))
+        for b in range(m1):
+            acc[b] = nxt[b] + _across(o, o_ok, z_ok, zk, k, b)
+    return _low(acc)
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limit):
+    """Equation (4) over the seam's pairs of one strip: the least total cost of a boundary
+    moving at most ``jump`` columns a row (0: any); the boundary per row is written to ``path``
+    when that has room. The new patch has its corner (row, col) at ``corner`` of ``new``
+    (``frame`` = (orient, ph, pw)); its texels are gathered a row at a time, and costs only
+    grow row by row, so once every boundary costs at least ``limit`` the strip is abandoned:
+    inf. ``scratch`` = (z (2, m + 1, C), down, up, acc, nxt (m + 1)) and ``came`` (n, m + 1)
+    are work space."""
+    z, down, up, acc, nxt = scratch
+    n, m1 = o.shape[0], o.shape[1]
+    free = jump <= 0 or jump >= m1 - 1
+    at = _placement(new, corner, frame)
+    for k in range(n):
+        zk, zp = z[k & 1], z[(k + 1) & 1]
+        _gather_row(new, at, z_ok, k, zk)
+        if k == 0:
+            for b in range(m1):
+                acc[b] = _across(o, o_ok, z_ok, zk, 0, b)
+            continue
+        if _low(acc) >= limit:
+            return np.inf
+        for j in range(m1 - 1):
+            down[j] = _down(o, o_ok, z_ok, zp, k, j)
+            up[j] = _up(o, o_ok, z_ok, zk, k, j)
+        if free:  # the two sweeps, remembering where each boundary came from
             for b in range(m1):
                 nxt[b] = acc[b]
                 came[k, b] = b
             for b in range(1, m1):
-                v = nxt[b - 1] + down[k, b - 1]
+                v = nxt[b - 1] + down[b - 1]
                 if v < nxt[b]:
                     nxt[b] = v
                     came[k, b] = came[k, b - 1]
             for b in range(m1 - 2, -1, -1):
-                v = nxt[b + 1] + up[k, b]
+                v = nxt[b + 1] + up[b]
                 if v < nxt[b]:
                     nxt[b] = v
                     came[k, b] = came[k, b + 1]
@@ -211,21 +276,20 @@ def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, li
                 best, arg = acc[b], b
                 moved = 0.0
                 for q in range(b - 1, max(-1, b - jump - 1), -1):  # moving right across q .. b - 1
-                    moved += down[k, q]
+                    moved += down[q]
                     if acc[q] + moved < best:
                         best, arg = acc[q] + moved, q
                 moved = 0.0
                 for q in range(b + 1, min(m1, b + jump + 1)):  # moving left across b .. q - 1
-                    moved += up[k, q - 1]
+                    moved += up[q - 1]
                     if acc[q] + moved < best:
                         best, arg = acc[q] + moved, q
                 nxt[b] = best
-                if keep:
-                    came[k, b] = arg
+                came[k, b] = arg
         for b in range(m1):
-            acc[b] = nxt[b] + across[k, b]
-    b = int(np.argmin(acc[:m1]))
-    if keep:
+            acc[b] = nxt[b] + _across(o, o_ok, z_ok, zk, k, b)
+    b = int(np.argmin(acc))
+    if len(path):
         path[n - 1] = b
         for k in range(n - 1, 0, -1):
             path[k - 1] = came[k, path[k]]
@@ -233,62 +297,59 @@ def _strip_dp(o, o_ok, z_ok, z, across, down, up, jump, path, acc, nxt, came, li
 
 
 @njit(cache=True, nogil=True)
-def _gather(new, cy, cx, orient, ph, pw, z_ok, z):
-    """z[k, b] = new(k, b) of the patch with its corner at (cy, cx) of ``new``."""
-    n, m1, nc = z.shape
-    hs, ws = new.shape[0], new.shape[1]
-    i0, dik, dib, j0, djk, djb = _frame(orient, ph, pw)
-    wrap = cy + ph > hs or cx + pw > ws
-    for k in range(n):
-        for b in range(m1):
-            if z_ok[k, b]:
-                r = cy + i0 + k * dik + b * dib
-                c = cx + j0 + k * djk + b * djb
-                if wrap:
-                    r, c = r % hs, c % ws
-                for ch in range(nc):
-                    z[k, b, ch] = new[r, c, ch]
+def _price(strips, sample, corner, frame, jump, paths, scratch, came, best):
+    """The seam cost of the patch at ``corner``: its strips' (orient, (o, o_ok, z_ok)) summed,
+    abandoned once at least ``best``; the boundaries go to ``paths`` when it has room."""
+    z, down, up, acc, nxt = scratch
+    total = 0.0
+    for s in range(len(strips)):
+        orient, (o, o_ok, z_ok) = strips[s]
+        w = o.shape[1]
+        f = (orient, frame[1], frame[2])
+        if paths.shape[1] == 0 and (jump <= 0 or jump >= w - 1):  # the common case, faster
+            total += _free_cost(o, o_ok, z_ok, sample, corner, f, z[:, :w], acc[:w], nxt[:w],
+                                best - total)  # fmt: skip
+        else:
+            work = (z[:, :w], down[:w], up[:w], acc[:w], nxt[:w])
+            p = paths[orient, : o.shape[0]]
+            total += _strip_dp(o, o_ok, z_ok, sample, corner, f, jump, p, work, came, best - total)
+        if total >= best:
+            break
+    return total
 
 
 @njit(cache=True, nogil=True)
 def _seam_costs(old, ok, sample, corners, widths, jump, path, bound):
-    """Seam costs of patches of ``sample`` at ``corners``, summed over the strips; with one
-    corner and room in ``path`` (4, longest strip), also the boundaries of each strip. With
-    ``bound``, only the cheapest is exact: a corner is abandoned once its cost reaches the
+    """Seam costs of patches of ``sample`` at ``corners``, summed over the strips; when
+    ``path`` has room (4, longest strip), also the boundaries of each strip of the cheapest.
+    With ``bound``, only the cheapest is exact: a corner is abandoned once its cost reaches the
     cheapest so far (inf, or a partial sum at least that), which leaves the argmin as it is."""
     ph, pw = old.shape[0] - 2, old.shape[1] - 2
-    keep = path.shape[1] > 0
-    orients = List()
-    strips = List()  # per strip: its placed texels, then scratch (C-contiguous: vectorized)
+    strips = List()
     for orient in range(4):
         if widths[orient]:
-            o, o_ok, z_ok = _old_strip(old, ok, orient, widths[orient])
-            n, m1 = o_ok.shape
-            came = np.zeros((n, m1) if keep else (1, 1), dtype=np.intp)
-            scratch = (
-                np.zeros_like(o),
-                np.zeros_like(o_ok),
-                np.zeros_like(o_ok),
-                np.zeros_like(o_ok),
-            )
-            orients.append(orient)
-            strips.append((o, o_ok, z_ok, scratch, np.empty(m1), np.empty(m1), came))
+            strips.append((orient, _old_strip(old, ok, orient, widths[orient])))
+    m1 = widths.max() + 1
+    scratch = (
+        np.zeros((2, m1, old.shape[2]), dtype=np.float32),
+        np.zeros(m1, dtype=np.float32),
+        np.zeros(m1, dtype=np.float32),
+        np.zeros(m1),
+        np.zeros(m1),
+    )
+    came = np.zeros((max(ph, pw), m1), dtype=np.intp)
+    frame = (0, ph, pw)
+    one = len(corners) == 1  # its boundaries are kept at once
+    none = path if one else path[:, :0]
     out = np.zeros(len(corners))
     best = np.inf
     for i in range(len(corners)):
-        total = 0.0
-        for s in range(len(strips)):
-            o, o_ok, z_ok, (z, across, down, up), acc, nxt, came = strips[s]
-            _gather(sample, corners[i, 0], corners[i, 1], orients[s], ph, pw, z_ok, z)
-            p = path[orients[s], : o.shape[0]] if keep else path[orients[s], :0]
-            total += _strip_dp(
-                o, o_ok, z_ok, z, across, down, up, jump, p, acc, nxt, came, best - total
-            )
-            if total >= best:
-                break
-        out[i] = total
-        if bound and total < best:
-            best = total
+        out[i] = _price(strips, sample, corners[i], frame, jump, none, scratch, came, best)
+        if bound:
+            best = min(best, out[i])
+    if path.shape[1] and len(corners) > 1:
+        i = int(np.argmin(out))
+        _price(strips, sample, corners[i], frame, jump, path, scratch, came, np.inf)
     return out
 
 
@@ -347,12 +408,30 @@ def seam_cut_mask(
         The most texels a cut moves from one row (column) to the next: 1 as in equation (4),
         0 any number.
     """
-    ph, pw = new.shape[:2]
+    corner = np.zeros((1, 2), dtype=np.intp)
+    strips = (left, top, right, bottom)
+    return seam_choice(old, ok, np.ascontiguousarray(new), corner, *strips, jump=jump)[1]
+
+
+def seam_choice(
+    old: NDArray[np.float32],
+    ok: NDArray[np.bool_],
+    sample: NDArray[np.float32],
+    corners: NDArray[np.intp],
+    left: int = 0,
+    top: int = 0,
+    right: int = 0,
+    bottom: int = 0,
+    jump: int = 1,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`seam_costs` with ``bound`` (only the argmin exact), and the mask of
+    :func:`seam_cut_mask` of the cheapest, in one pass."""
+    ph, pw = old.shape[0] - 2, old.shape[1] - 2
     widths = _strips(left, right, top, bottom)
     paths = np.zeros((4, max(ph, pw)), dtype=np.intp)
-    corner = np.zeros((1, 2), dtype=np.intp)
-    _seam_costs(old, ok, np.ascontiguousarray(new), corner, widths, jump, paths, False)
-    return _new_side(paths, widths, ph, pw)
+    c = np.ascontiguousarray(corners, dtype=np.intp).reshape(-1, 2)
+    costs = _seam_costs(old, ok, sample, c, widths, jump, paths, True)
+    return costs, _new_side(paths, widths, ph, pw)
 
 
 @njit(cache=True, nogil=True)

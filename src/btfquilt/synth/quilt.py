@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from .._progress import progress_counter
 from ..errors import BtfquiltError
-from .cut import CUT_COSTS, cut_mask, seam_costs, seam_cut_mask
+from .cut import CUT_COSTS, cut_mask, seam_choice, seam_costs, seam_cut_mask
 from .metrics import seam_ratio
 from .quilting_map import QuiltingMap, sample_hash
 from .search import PatchSearch
@@ -582,6 +582,7 @@ class _Quilt:
             )
 
         span_r, span_c = search.positions
+        new = None  # where the new patch shows, once a cut decides it
         if not overlapping:
             rng = np.random.default_rng((self.seed, k))  # a stream per patch: any thread order
             cy, cx = int(rng.integers(0, span_r)), int(rng.integers(0, span_c))
@@ -591,9 +592,11 @@ class _Quilt:
             costs = search.costs(template, mask).ravel()
             if self.rule == "seam":
                 short, corners = _shortlist(costs, min(self.candidates, costs.size), span_c)
-                priced = seam_costs(
-                    old, placed, g, corners, jump=self.cut_jump, bound=True, **strips
-                )
+                jump = self.cut_jump
+                if self.cut and self.seam:  # the cheapest's cut comes with its price
+                    priced, new = seam_choice(old, placed, g, corners, jump=jump, **strips)
+                else:
+                    priced = seam_costs(old, placed, g, corners, jump=jump, bound=True, **strips)
                 pick = int(short[int(np.argmin(priced))])
             else:
                 if self.rule == "paper":
@@ -605,14 +608,14 @@ class _Quilt:
                 pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
             cy, cx = divmod(pick, span_c)
 
-        hs, ws = f.shape[:2]
-        src = _window(cy, ph, hs, cx, pw, ws)
         if self.cut and overlapping:
-            if self.seam:
-                new = seam_cut_mask(old, placed, g[src], jump=self.cut_jump, **strips)
-            else:
-                d = self.cut_canvas[out] - g[src]
-                new = cut_mask(np.einsum("ijc,ijc->ij", d, d).astype(np.float64), **strips)
+            if new is None:
+                src = _window(cy, ph, f.shape[0], cx, pw, f.shape[1])
+                if self.seam:
+                    new = seam_cut_mask(old, placed, g[src], jump=self.cut_jump, **strips)
+                else:
+                    d = self.cut_canvas[out] - g[src]
+                    new = cut_mask(np.einsum("ijc,ijc->ij", d, d).astype(np.float64), **strips)
             new |= ~mask[:ph, :pw]  # never leave a texel unfilled
         else:
             new = np.ones((ph, pw), dtype=bool)
