@@ -33,8 +33,9 @@ import numpy as np
 from btfquilt.compress import CompressedBTF, compress, preset
 from btfquilt.directions import ubo2003
 from btfquilt.sample import MATERIALS, make_material, sample_material
-from btfquilt.synth import quilt
-from btfquilt.synth.material import btf_seam_ratio, synthesize
+from btfquilt.synth import PatchSearch, quilt
+from btfquilt.synth.features import metric_features
+from btfquilt.synth.material import MATCH_CHANNELS, btf_seam_ratio, synthesize
 from btfquilt.synth.quilt import default_threads, random_tiling
 
 
@@ -46,6 +47,13 @@ def median_time(fn: Callable[[], Any], repeat: int) -> float:
         fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
+
+
+def search_cost(m: CompressedBTF, patch: int) -> float:
+    """The cost model's estimate of one patch's search with synthesize's defaults, which
+    decides its default threads."""
+    features = metric_features(m).features[..., :MATCH_CHANNELS]
+    return PatchSearch(features, patch).estimate(patch, patch)
 
 
 def material(name: str, size: int, tmp: Path) -> CompressedBTF:
@@ -77,9 +85,11 @@ def main() -> None:
         result["paper_experiment_paper_method_s"] = median_time(
             lambda: synthesize(beetle, (256, 256), 32, seed=0, progress=False, **PAPER), a.repeat
         )
+        result["paper_experiment_threads"] = default_threads(search_cost(beetle, 32))
         print(
             f"paper experiment (beetle 64 -> 256, patch 32, defaults, features included): "
-            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s); on one thread "
+            f"{result['paper_experiment_s']:.3f} s (target <= 0.3 s) on "
+            f"{result['paper_experiment_threads']} thread(s); on one thread "
             f"{result['paper_experiment_one_thread_s']:.3f} s; the paper's method "
             f"{result['paper_experiment_paper_method_s']:.3f} s"
         )
@@ -91,9 +101,11 @@ def main() -> None:
         result["image_mode_one_thread_s"] = median_time(
             lambda: quilt(grey, (256, 256), 32, seed=0, progress=False, threads=1), a.repeat
         )
+        result["image_mode_threads"] = default_threads(PatchSearch(grey, 32).estimate(32, 32))
         print(
             f"image mode (grey 128 -> 256, blocks 32, defaults): {result['image_mode_s']:.3f} s "
-            f"(target <= 0.1 s); on one thread {result['image_mode_one_thread_s']:.3f} s"
+            f"(target <= 0.1 s) on {result['image_mode_threads']} thread(s); on one thread "
+            f"{result['image_mode_one_thread_s']:.3f} s"
         )
 
         rows = []
@@ -143,12 +155,14 @@ def main() -> None:
             t = time.perf_counter()
             synthesize(big, (4096, 4096), 64, None, seed=0, progress=False, threads=1)
             result["4096_one_thread_s"] = time.perf_counter() - t
+            result["4096_threads"] = default_threads(search_cost(big, 64))
             print(
-                f"target: 4096 <= 30 s; measured {scaling[4096]:.1f} s "
-                f"(on one thread {result['4096_one_thread_s']:.1f} s)"
+                f"target: 4096 <= 30 s; measured {scaling[4096]:.1f} s on "
+                f"{result['4096_threads']} thread(s) (on one thread "
+                f"{result['4096_one_thread_s']:.1f} s)"
             )
-    result["threads"] = default_threads()
-    print(f"threads: {result['threads']}")
+    result["cores"] = default_threads()
+    print(f"cores used at most: {result['cores']}")
     print(json.dumps(result))
 
 

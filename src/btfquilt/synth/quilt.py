@@ -88,8 +88,11 @@ def default_overlap(patch: int) -> int:
     return overlap_choices(patch)[0]
 
 
-def default_threads() -> int:
-    """Cores this process may run on, at most :data:`MAX_THREADS`."""
+def default_threads(cost: float | None = None) -> int:
+    """Cores this process may run on, at most :data:`MAX_THREADS`; one where a patch's search
+    is estimated at a ``cost`` below :data:`THREADED_COST`."""
+    if cost is not None and cost < THREADED_COST:
+        return 1
     return max(1, min(MAX_THREADS, len(os.sched_getaffinity(0))))
 
 
@@ -370,7 +373,7 @@ def quilt(
 
     search = PatchSearch(f, patch, wrap=sample_wraps)  # shared by the overlaps tried
     if threads is None:
-        threads = default_threads() if search.estimate(patch, patch) >= THREADED_COST else 1
+        threads = default_threads(search.estimate(patch, patch))
     choices = overlap_choices(patch) if overlap is None else [overlap]
     trials: list[dict[str, float]] | None = [] if overlap is None else None
     with (
