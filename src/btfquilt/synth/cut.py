@@ -339,12 +339,12 @@ def _seam_costs(old, ok, sample, corners, widths, jump, path, bound):
     )
     came = np.zeros((max(ph, pw), m1), dtype=np.intp)
     frame = (0, ph, pw)
-    one = len(corners) == 1  # its boundaries are kept at once
-    none = path if one else path[:, :0]
+    # One corner's boundaries are kept as it is priced; of several, the cheapest's after.
+    paths = path if len(corners) == 1 else path[:, :0]
     out = np.zeros(len(corners))
     best = np.inf
     for i in range(len(corners)):
-        out[i] = _price(strips, sample, corners[i], frame, jump, none, scratch, came, best)
+        out[i] = _price(strips, sample, corners[i], frame, jump, paths, scratch, came, best)
         if bound:
             best = min(best, out[i])
     if path.shape[1] and len(corners) > 1:
