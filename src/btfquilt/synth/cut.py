@@ -297,22 +297,20 @@ def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limi
 
 
 @njit(cache=True, nogil=True)
-def _price(strips, sample, corner, frame, jump, paths, scratch, came, best):
-    """The seam cost of the patch at ``corner``: its strips' (orient, (o, o_ok, z_ok)) summed,
-    abandoned once at least ``best``; the boundaries go to ``paths`` when it has room."""
-    z, down, up, acc, nxt = scratch
+def _price(strips, sample, corner, frame, jump, paths, came, best):
+    """The seam cost of the patch at ``corner``: its strips' (orient, (o, o_ok, z_ok), scratch)
+    summed, abandoned once at least ``best``; the boundaries go to ``paths`` when it has room."""
     total = 0.0
     for s in range(len(strips)):
-        orient, (o, o_ok, z_ok) = strips[s]
-        w = o.shape[1]
+        orient, (o, o_ok, z_ok), scratch = strips[s]
         f = (orient, frame[1], frame[2])
-        if paths.shape[1] == 0 and (jump <= 0 or jump >= w - 1):  # the common case, faster
-            total += _free_cost(o, o_ok, z_ok, sample, corner, f, z[:, :w], acc[:w], nxt[:w],
-                                best - total)  # fmt: skip
+        if paths.shape[1] == 0 and (jump <= 0 or jump >= o.shape[1] - 1):  # the usual case
+            z, _, _, acc, nxt = scratch
+            total += _free_cost(o, o_ok, z_ok, sample, corner, f, z, acc, nxt, best - total)
         else:
-            work = (z[:, :w], down[:w], up[:w], acc[:w], nxt[:w])
             p = paths[orient, : o.shape[0]]
-            total += _strip_dp(o, o_ok, z_ok, sample, corner, f, jump, p, work, came, best - total)
+            total += _strip_dp(o, o_ok, z_ok, sample, corner, f, jump, p, scratch, came,
+                               best - total)  # fmt: skip
         if total >= best:
             break
     return total
@@ -325,31 +323,31 @@ def _seam_costs(old, ok, sample, corners, widths, jump, path, bound):
     With ``bound``, only the cheapest is exact: a corner is abandoned once its cost reaches the
     cheapest so far (inf, or a partial sum at least that), which leaves the argmin as it is."""
     ph, pw = old.shape[0] - 2, old.shape[1] - 2
-    strips = List()
+    strips = List()  # per strip: orientation, placed texels, work space (contiguous: SIMD)
     for orient in range(4):
-        if widths[orient]:
-            strips.append((orient, _old_strip(old, ok, orient, widths[orient])))
-    m1 = widths.max() + 1
-    scratch = (
-        np.zeros((2, m1, old.shape[2]), dtype=np.float32),
-        np.zeros(m1, dtype=np.float32),
-        np.zeros(m1, dtype=np.float32),
-        np.zeros(m1),
-        np.zeros(m1),
-    )
-    came = np.zeros((max(ph, pw), m1), dtype=np.intp)
+        m1 = widths[orient] + 1
+        if m1 > 1:
+            scratch = (
+                np.zeros((2, m1, old.shape[2]), dtype=np.float32),
+                np.zeros(m1, dtype=np.float32),
+                np.zeros(m1, dtype=np.float32),
+                np.zeros(m1),
+                np.zeros(m1),
+            )
+            strips.append((orient, _old_strip(old, ok, orient, widths[orient]), scratch))
+    came = np.zeros((max(ph, pw), widths.max() + 1), dtype=np.intp)
     frame = (0, ph, pw)
     # One corner's boundaries are kept as it is priced; of several, the cheapest's after.
     paths = path if len(corners) == 1 else path[:, :0]
     out = np.zeros(len(corners))
     best = np.inf
     for i in range(len(corners)):
-        out[i] = _price(strips, sample, corners[i], frame, jump, paths, scratch, came, best)
+        out[i] = _price(strips, sample, corners[i], frame, jump, paths, came, best)
         if bound:
             best = min(best, out[i])
     if path.shape[1] and len(corners) > 1:
         i = int(np.argmin(out))
-        _price(strips, sample, corners[i], frame, jump, path, scratch, came, np.inf)
+        _price(strips, sample, corners[i], frame, jump, path, came, np.inf)
     return out
 
 
