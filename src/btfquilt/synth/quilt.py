@@ -469,8 +469,8 @@ class _Quilt:
         search.share(self._first_masks())
 
     def _first_masks(self) -> list[NDArray[np.bool_]]:
-        """The overlaps of the second patch of the first row, of the second row and next to it:
-        the pieces every interior patch is matched in."""
+        """The overlaps of the first row's patches (left), of the first column's (top) and of
+        the others (both): the pieces every patch away from the output's edges is matched in."""
         patch, masks = self.patch, []
         left = self.xs[0] + patch - self.xs[1] if len(self.xs) > 1 else 0
         top = self.ys[0] + patch - self.ys[1] if len(self.ys) > 1 else 0
