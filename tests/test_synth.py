@@ -1,5 +1,6 @@
 """Image quilting: the search, the cut, the Quilting Map and its metric."""
 
+import importlib
 import itertools
 import json
 
@@ -14,7 +15,13 @@ from btfquilt.sample import make_material
 from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
 from btfquilt.synth.cut import seam_choice, seam_costs, seam_cut_mask
 from btfquilt.synth.metrics import seam_ratio
-from btfquilt.synth.quilt import TRIAL_PATCHES, TRIAL_SEAM_RATIO, _shortlist, random_tiling
+from btfquilt.synth.quilt import (
+    TRIAL_PATCHES,
+    TRIAL_SEAM_RATIO,
+    _shortlist,
+    overlap_choices,
+    random_tiling,
+)
 from btfquilt.synth.search import _pieces
 
 
@@ -318,6 +325,19 @@ def test_automatic_overlap_widens_with_the_elements():
     assert narrow.meta["overlap_trials"] is None  # an overlap given is used as it is
     assert seam_ratio(b, large) < 0.7 * seam_ratio(narrow, large)
     assert quilt(large, (96, 96), 24, seed=0).indices.tobytes() == b.indices.tobytes()
+
+
+def test_when_no_overlap_passes_the_widest_is_kept(monkeypatch):
+    quilting = importlib.import_module("btfquilt.synth.quilt")
+    monkeypatch.setattr(quilting, "TRIAL_SEAM_RATIO", 0.0)  # no first rows pass
+    large = stones(9, 2)
+    qm = quilt(large, (96, 96), 24, seed=0)
+    widest = overlap_choices(24)[-1]
+    trials = qm.meta["overlap_trials"]
+    assert [t["overlap"] for t in trials] == overlap_choices(24)
+    assert min(t["seam_ratio"] for t in trials) < trials[-1]["seam_ratio"]  # not the smoothest
+    assert qm.meta["overlap"] == widest
+    assert qm.indices.tobytes() == quilt(large, (96, 96), 24, widest, seed=0).indices.tobytes()
 
 
 def test_overlap_trial_is_the_first_rows_of_the_map():

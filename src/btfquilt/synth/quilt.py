@@ -22,9 +22,10 @@ Measured on the built-in materials (64x64 samples compressed with the preset ``p
 outputs, 32-texel patches, seeds 0 to 3, benchmarks/bench_synth.py), the seam ratio of the
 paper's method (its features, overlap 6, rule ``paper``, overlap cut) is 1.9 / 3.1 / 1.0 / 2.7
 (beetle / pebbles / weave / leather); every default below lowers it, together (with the metric
-features of :func:`~.material.synthesize`) to 0.94 / 1.40 / 0.43 / 1.30 (random tiling on the
+features of :func:`~.material.synthesize`) to 0.94 / 1.31 / 0.43 / 1.30 (random tiling on the
 same grid: 2.9 / 5.2 / 4.0 / 3.9), the last two with the wider overlap that :func:`quilt`
-picks for them (at a third of the patch: 1.70 and 1.52). Each figure below is the change from
+picks for them (at a third of the patch: 1.70 and 1.52; seeds 0 to 7, at most 1.39 on
+pebbles). Each figure below is the change from
 these defaults at a third of the patch.
 
 References
@@ -58,7 +59,7 @@ CUT_JUMP = 0  # the seam cut moves freely from row to row
 
 
 #: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
-OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8)
+OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8, 3 / 4)
 #: The seam ratio (on the cut features) of the first rows of patches at which an overlap is kept.
 TRIAL_SEAM_RATIO = 1.3
 TRIAL_PATCHES = 64  # patches the choice looks at: the first rows (at least two) holding as many
@@ -275,18 +276,19 @@ def quilt(
     size : (int, int)
         Output (rows, cols): any size.
     patch, overlap : int
-        Patch edge and overlap in texels. By default the overlap is chosen as the map is made:
-        the narrowest of :data:`OVERLAP_FRACTIONS` of the patch (a third: twice Efros and
-        Freeman's patch / 6) whose first rows of patches (:data:`TRIAL_PATCHES` of them) join
-        within a seam ratio of :data:`TRIAL_SEAM_RATIO` on the cut features; else those rows
-        are placed again with the next (when none passes, the smoothest is kept); the map's
-        ``overlap_trials`` lists them. How wide an overlap must be depends on the material:
-        the cut needs room to go around its elements. On the built-in 64x64 samples with
-        32-texel patches, beetle and weave take a third of the patch, pebbles (stones about 15
-        texels across) and leather 5/8; with 64-texel patches on their 256x256 samples, a third
+        Patch edge and overlap in texels. By default the overlap is chosen as the map is made: the
+        narrowest of :data:`OVERLAP_FRACTIONS` of the patch (a third: twice Efros and Freeman's
+        patch / 6) whose first rows of patches (:data:`TRIAL_PATCHES` of them) join within a seam
+        ratio of :data:`TRIAL_SEAM_RATIO` on the cut features; else those rows are placed again with
+        the next (when none passes, the widest is kept: first rows are too few to rank overlaps that
+        all fail; on pebbles, seed 4, the smoothest were 1/2's, whose map ended at 1.59, against
+        1.50 with 5/8); the map's ``overlap_trials`` lists them. How wide an overlap must be depends
+        on the material: the cut needs room to go around its elements. On the built-in 64x64 samples
+        with 32-texel patches, beetle and weave take a third of the patch, leather 5/8 and pebbles
+        (stones about 15 texels across) 3/4; with 64-texel patches on their 256x256 samples, a third
         is wide enough for pebbles too. patch / 6 -> patch / 3 lowers the worst seam ratio of the
-        built-in materials from 2.2 to 1.7, for 1.4 times the patches; patch / 2 lowers it to
-        1.59 and 5 / 8 to 1.40, for 1.6 and 2.8 times the patches (and time) of patch / 3.
+        built-in materials from 2.2 to 1.7, for 1.4 times the patches; patch / 2, 5 / 8 and 3 / 4
+        lower it to 1.59, 1.40 and 1.27, for 1.6, 2.8 and 5.8 times the patches of patch / 3.
     rule : str
         How a patch is chosen among the candidates: ``"seam"`` (default) cuts the
         ``candidates`` best matches (by the SSD of equation 1) and places the one whose cut
@@ -388,10 +390,7 @@ def quilt(
             if trials is not None:
                 trials.append({"overlap": ov, "seam_ratio": round(job.seam_ratio(rows), 4)})
                 if trials[-1]["seam_ratio"] > TRIAL_SEAM_RATIO and i + 1 < len(choices):
-                    continue
-                best = min(trials, key=lambda t: t["seam_ratio"])  # the last, unless none passed
-                if best is not trials[-1]:
-                    job, rows = start(int(best["overlap"])), 0
+                    continue  # when none passes, the widest: the cut has the most room
             job.run(rows, len(job.ys), threads, bar)
             break
         sample_id = digest.result()
