@@ -68,9 +68,10 @@ def test_fast_search_equals_brute_force_for_any_mask(rng):
         np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * max(slow.max(), 1e-6))
 
 
-def test_shared_plans_serve_smaller_pieces_exactly(rng):
+def test_shared_plans_serve_smaller_pieces_exactly(rng, monkeypatch):
     # A clipped patch at the output's edge is correlated in the interior patch's plan, with the
-    # same costs as brute force.
+    # same costs as brute force (each mask's energy term kept, the oldest let go).
+    monkeypatch.setattr(importlib.import_module("btfquilt.synth.search"), "MAX_MASKS", 2)
     sample = rng.random((40, 36, 3), dtype=np.float32)
     patch, overlap = 12, 4
     search = PatchSearch(sample, patch)
@@ -83,9 +84,10 @@ def test_shared_plans_serve_smaller_pieces_exactly(rng):
         mask[:ph, :pw] = interior[:ph, :pw]
         assert [p[4] for p in search.pieces(mask)] == [shared]
         template = rng.random((patch, patch, 3))
-        fast = search.costs(template, mask)
-        slow = brute_force(sample, template, mask, patch, False)
-        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * slow.max())
+        for _ in range(2):  # the energy term computed, then kept
+            fast = search.costs(template, mask)
+            slow = brute_force(sample, template, mask, patch, False)
+            np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * slow.max())
 
 
 def test_shortlist_is_the_cheapest_in_order(rng):

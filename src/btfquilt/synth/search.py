@@ -7,9 +7,9 @@ the overlap, 0 elsewhere) and the sample S, the cost of placing the patch with i
            = sum_m M(m) |S(x + m)|^2  -  2 sum_m M(m) T(m) . S(x + m)  +  sum_m M(m) |T(m)|^2,
 
 cross-correlations over the sample and a constant, computed for all x at once with FFTs [2].
-The first term is one more channel of the same correlation (the sample's squared norm E, against
-the template -M/2), so a patch costs one correlation of C + 1 channels, summed over the channels
-in the frequency domain, and one inverse transform.
+The first term depends on the mask alone: the correlation of the sample's squared norm E with
+the mask, computed once per mask and kept. A patch then costs one correlation of C channels,
+summed over the channels in the frequency domain, and one inverse transform.
 
 What makes it fast is that the overlap is thin. The mask is split into a few rectangles (the top
 strip and the left strip of an L-shaped overlap; also the bottom and right strips of a ring);
@@ -49,6 +49,8 @@ Located = tuple[int, int, int, int, tuple[int, int]]  # a piece and the plan it 
 
 #: Rectangle shapes whose sample transforms are kept (each a few MiB for a 256x256 sample).
 MAX_PLANS = 32
+#: Masks whose energy term is kept (a float64 per position each).
+MAX_MASKS = 64
 #: A piece may be correlated with a shared plan of a larger rectangle when that is estimated at
 #: most this much slower than a plan of its own (which costs a few correlations to build).
 REUSE = 1.25
@@ -58,35 +60,37 @@ WORKERS = 1
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def _mac(s: C64, t: C64, out: C64) -> None:  # pragma: no cover - compiled
-    """out[b, k] = sum_c s[b, c, k] * conj(t[c, k]): the channel sum of the correlation."""
-    nb, nc, nk = s.shape
+def _mac(s: C64, t: C64, c0: int, out: C64) -> None:  # pragma: no cover - compiled
+    """out[b, k] = sum_c s[b, c0 + c, k] * conj(t[c, k]): the channel sum of the correlation."""
+    nb, nk = s.shape[0], s.shape[2]
     for b in range(nb):
         o = out[b]
         for k in range(nk):
             o[k] = 0
-        for c in range(nc):
-            sc = s[b, c]
+        for c in range(t.shape[0]):
+            sc = s[b, c0 + c]
             tc = t[c]
             for k in range(nk):
                 o[k] += sc[k] * tc[k].conjugate()
 
 
 @njit(cache=True, nogil=True)
-def _load(template, mask, y, x, h, w, wp, rows):  # pragma: no cover - compiled
-    """rows[c, i, j] = (M T_c)(y + i, x + j) and rows[C] = -M/2 over the piece's h x w texels,
-    zero elsewhere in the plan's rectangle (rows.shape[1] x wp; the columns beyond it stay
-    zero); returns the piece's sum M |T|^2."""
+def _load(template, mask, y, x, h, w, wp, rows, energy):  # pragma: no cover - compiled
+    """rows[c, i, j] = (M T_c)(y + i, x + j), or with ``energy`` rows[C] = -M/2, over the
+    piece's h x w texels, zero elsewhere in the plan's rectangle (rows.shape[1] x wp; the
+    columns beyond it stay zero); returns the piece's sum M |T|^2 (0 for the energy)."""
     nc1, hp = rows.shape[0], rows.shape[1]
     norm = 0.0
     for i in range(hp):
         for j in range(wp):
             m = i < h and j < w and mask[y + i, x + j]
+            if energy:
+                rows[nc1 - 1, i, j] = np.float32(-0.5) if m else np.float32(0.0)
+                continue
             for c in range(nc1 - 1):
                 v = template[y + i, x + j, c] if m else np.float32(0.0)
                 rows[c, i, j] = v
                 norm += float(v * v)
-            rows[nc1 - 1, i, j] = np.float32(-0.5) if m else np.float32(0.0)
     return norm
 
 
@@ -218,20 +222,24 @@ class _Plan:
             return idx % length
         return np.where(idx < length, idx, -1)
 
-    def correlate(self, template: F32, mask: NDArray[np.bool_], piece: Piece, acc: F64) -> float:
+    def correlate(
+        self, template: F32, mask: NDArray[np.bool_], piece: Piece, acc: F64, energy: bool
+    ) -> float:
         """Add the correlation of the ``piece`` (y, x, h, w) of ``template`` (patch, patch, C)
         under ``mask`` to ``acc`` (the patch's positions): acc[p] += sum_c sum_m (M T_c)(m)
-        S_c(p + (y, x) + m) - 1/2 sum_m M(m) E(p + (y, x) + m), m over the piece. The piece
-        fits in the plan's rectangle, which leaves every position of the patch. Returns the
-        piece's sum M |T|^2."""
+        S_c(p + (y, x) + m), m over the piece; or, with ``energy``, acc[p] += -1/2 sum_m M(m)
+        E(p + (y, x) + m). The piece fits in the plan's rectangle, which leaves every position
+        of the patch. Returns the piece's sum M |T|^2 (0 for the energy)."""
         y, x, h, w = piece
         ay, ax = self.ay, self.ax
         rows, f, prod = self._buffers()  # rows: the piece's, zero-padded to the transform
-        norm = _load(template, mask, y, x, h, w, self.w, rows)
-        f[:, : self.h] = fft.rfft(rows, axis=-1, workers=WORKERS)  # only the plan's rows
-        f[:, self.h :] = 0
-        f = fft.fft(f, axis=-2, workers=WORKERS, overwrite_x=True)
-        _mac(self.spectra, f.reshape(len(f), -1), prod)
+        nc = len(rows) - 1
+        c = slice(nc, nc + 1) if energy else slice(0, nc)  # the channels this one correlates
+        norm = _load(template, mask, y, x, h, w, self.w, rows, energy)
+        f[c, : self.h] = fft.rfft(rows[c], axis=-1, workers=WORKERS)  # only the plan's rows
+        f[c, self.h :] = 0
+        fc = fft.fft(f[c], axis=-2, workers=WORKERS, overwrite_x=True)
+        _mac(self.spectra, fc.reshape(len(fc), -1), c.start, prod)
         out = fft.irfft2(prod.reshape(-1, ay.n, ax.n // 2 + 1), s=(ay.n, ax.n), workers=WORKERS)
         _add_blocks(out, ay.step, ax.step, ax.blocks, self.positions, y, x, self.wrap, acc)
         return float(norm)
@@ -328,6 +336,7 @@ class PatchSearch:
         self._plans: dict[tuple[int, int], _Plan] = {}
         self._shared: list[tuple[int, int]] = []  # plan shapes other pieces may use (share)
         self._pieces: dict[tuple[tuple[int, ...], bytes], list[Located]] = {}
+        self._energies: dict[tuple[tuple[int, ...], bytes], F64] = {}
         self._lock = threading.RLock()  # over the caches
 
     def _plan(self, h: int, w: int) -> _Plan:
@@ -405,9 +414,24 @@ class PatchSearch:
         """
         mask = np.asarray(mask, dtype=bool)
         t = np.asarray(template, dtype=np.float32)
-        acc = np.zeros(self.positions)
+        acc = self._energy(mask).copy()  # the same for every patch with this overlap
         norm = 0.0
         for y, x, h, w, shape in self.pieces(mask):
-            norm += self._plan(*shape).correlate(t, mask, (y, x, h, w), acc)
+            norm += self._plan(*shape).correlate(t, mask, (y, x, h, w), acc, False)
         _finish(acc, norm)
         return acc
+
+    def _energy(self, mask: NDArray[np.bool_]) -> F64:
+        """-1/2 sum_m M(m) E(x + m) at every position (cached per mask)."""
+        key = (mask.shape, mask.tobytes())
+        found = self._energies.get(key)
+        if found is None:
+            found = np.zeros(self.positions)
+            none = np.zeros((1, 1, self.c), dtype=np.float32)  # the template is not read
+            for y, x, h, w, shape in self.pieces(mask):
+                self._plan(*shape).correlate(none, mask, (y, x, h, w), found, True)
+            with self._lock:
+                if len(self._energies) >= MAX_MASKS:
+                    self._energies.pop(next(iter(self._energies)))
+                self._energies[key] = found
+        return found
