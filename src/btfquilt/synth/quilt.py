@@ -69,9 +69,9 @@ MAX_THREADS = 4
 #: The estimated cost of a patch's search (:meth:`.PatchSearch.estimate`, units of about 0.1 ns)
 #: from which threads pay: below it the Python between the compiled calls, which holds the
 #: interpreter lock, dominates, and one thread is faster. Measured on 2 cores, two threads
-#: against one: a 128x128 grey sample with 32-texel patches (1.3e6) 0.81x, a 64x64 sample of
-#: 12 channels (1.5e6) 1.14x, 256x256x3 with 64-texel patches (7.3e6) 1.61x.
-THREADED_COST = 1.5e6
+#: against one: a 128x128 grey sample with 32-texel patches (1.1e6) 0.81x, a 64x64 sample of
+#: 12 channels (1.4e6) 1.14x, 256x256x3 with 64-texel patches (6.4e6) 1.61x.
+THREADED_COST = 1.4e6
 
 
 def overlap_choices(patch: int) -> list[int]:

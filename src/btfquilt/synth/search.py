@@ -177,9 +177,9 @@ def _cost(h: int, channels: int, ay: _Axis, ax: _Axis) -> float:
 def _best_axes(
     shape: tuple[int, int, int], h: int, w: int, positions: tuple[int, int], wrap: bool
 ) -> tuple[_Axis, _Axis, float]:
-    """The cheapest transform sizes for (h, w) templates against a sample of ``shape`` (C, H, W),
-    and their estimated cost."""
-    nc, hs, ws = shape
+    """The cheapest transform sizes for (h, w) templates against a sample of ``shape`` (C + 1,
+    H, W: its channels and its energy), and their estimated cost."""
+    nc, hs, ws = shape[0] - 1, shape[1], shape[2]  # a patch correlates all but the energy
     oy = _axis_options(hs, h, positions[0], wrap)
     ox = _axis_options(ws, w, positions[1], wrap)
     ay, ax = min(((a, b) for a in oy for b in ox), key=lambda ab: _cost(h, nc, ab[0], ab[1]))
