@@ -501,8 +501,12 @@ def test_ctrl_c_stops_quilting_on_every_thread(tmp_path):
     Image.fromarray((m.albedo * 255).astype(np.uint8)).save(tmp_path / "in.png")
     out = tmp_path / "out.png"
     cmd = [sys.executable, "-m", "btfquilt", "quilt-image", str(tmp_path / "in.png")]
-    cmd += ["-o", str(out), "--size", "8000", "--overlap", "10"]
-    p = interruptible(cmd, stderr=subprocess.PIPE, text=True)
+    cmd += ["-o", str(out), "--overlap", "10"]
+    # The same command, small, first: its kernels compiled and cached. A Ctrl-C that lands in
+    # numba's compiler is swallowed by a ctypes callback there, and the quilting goes on.
+    subprocess.run([*cmd, "--size", "64"], check=True, capture_output=True)
+    out.unlink()
+    p = interruptible([*cmd, "--size", "8000"], stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)  # well into the quilting (minutes in all), on its threads
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=30)
