@@ -208,31 +208,6 @@ def _low(acc):
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def _free_cost(o, o_ok, z_ok, new, corner, frame, z, acc, nxt, limit):
-    """The cost alone of :func:`_strip_dp` for boundaries that move freely (the default):
-    two sweeps a row, carrying the pairs crossed."""
-    n, m1 = o.shape[0], o.shape[1]
-    at = _placement(new, corner, frame)
-    for k in range(n):
-        zk, zp = z[k & 1], z[(k + 1) & 1]
-        _gather_row(new, at, z_ok, k, zk)
-        if k == 0:
-            for b in range(m1):
-                acc[b] = _across(o, o_ok, z_ok, zk, 0, b)
-            continue
-        if _low(acc) >= limit:
-            return np.inf
-        nxt[0] = acc[0]
-        for b in range(1, m1):  # from the left: the boundary moved right across b - 1
-            nxt[b] = min(acc[b], nxt[b - 1] + _down(o, o_ok, z_ok, zp, k, b - 1))
-        for b in range(m1 - 2, -1, -1):  # from the right: moved left across b
-            nxt[b] = min(nxt[b], nxt[b + 1] + _up(o, o_ok, z_ok, zk, k, b))
-        for b in range(m1):
-            acc[b] = nxt[b] + _across(o, o_ok, z_ok, zk, k, b)
-    return _low(acc)
-
-
-@njit(cache=True, fastmath=True, nogil=True)
 def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limit):
     """Equation (4) over the seam's pairs of one strip: the least total cost of a boundary
     moving at most ``jump`` columns a row (0: any); the boundary per row is written to ``path``
@@ -244,6 +219,7 @@ def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limi
     z, down, up, acc, nxt = scratch
     n, m1 = o.shape[0], o.shape[1]
     free = jump <= 0 or jump >= m1 - 1
+    keep = len(path) > 0
     at = _placement(new, corner, frame)
     for k in range(n):
         zk, zp = z[k & 1], z[(k + 1) & 1]
@@ -254,6 +230,15 @@ def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limi
             continue
         if _low(acc) >= limit:
             return np.inf
+        if free and not keep:  # the default, cost only: the two sweeps carry the pairs crossed
+            nxt[0] = acc[0]
+            for b in range(1, m1):  # from the left: the boundary moved right across b - 1
+                nxt[b] = min(acc[b], nxt[b - 1] + _down(o, o_ok, z_ok, zp, k, b - 1))
+            for b in range(m1 - 2, -1, -1):  # from the right: moved left across b
+                nxt[b] = min(nxt[b], nxt[b + 1] + _up(o, o_ok, z_ok, zk, k, b))
+            for b in range(m1):
+                acc[b] = nxt[b] + _across(o, o_ok, z_ok, zk, k, b)
+            continue
         for j in range(m1 - 1):
             down[j] = _down(o, o_ok, z_ok, zp, k, j)
             up[j] = _up(o, o_ok, z_ok, zk, k, j)
@@ -289,7 +274,7 @@ def _strip_dp(o, o_ok, z_ok, new, corner, frame, jump, path, scratch, came, limi
         for b in range(m1):
             acc[b] = nxt[b] + _across(o, o_ok, z_ok, zk, k, b)
     b = int(np.argmin(acc))
-    if len(path):
+    if keep:
         path[n - 1] = b
         for k in range(n - 1, 0, -1):
             path[k - 1] = came[k, path[k]]
@@ -304,13 +289,8 @@ def _price(strips, sample, corner, frame, jump, paths, came, best):
     for s in range(len(strips)):
         orient, (o, o_ok, z_ok), scratch = strips[s]
         f = (orient, frame[1], frame[2])
-        if paths.shape[1] == 0 and (jump <= 0 or jump >= o.shape[1] - 1):  # the usual case
-            z, _, _, acc, nxt = scratch
-            total += _free_cost(o, o_ok, z_ok, sample, corner, f, z, acc, nxt, best - total)
-        else:
-            p = paths[orient, : o.shape[0]]
-            total += _strip_dp(o, o_ok, z_ok, sample, corner, f, jump, p, scratch, came,
-                               best - total)  # fmt: skip
+        p = paths[orient, : o.shape[0]]
+        total += _strip_dp(o, o_ok, z_ok, sample, corner, f, jump, p, scratch, came, best - total)
         if total >= best:
             break
     return total
