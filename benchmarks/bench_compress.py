@@ -7,8 +7,10 @@ and peak memory against the dense input; then, at 130:1 and 300:1, the paper's m
 order 3..6, then texel PCA fitted to the budget, half floats) against ours (``balanced``,
 ``small``) and per-view PCA (Sattler 2003) where it reaches the size; PSNR by light and view
 elevation of ``balanced``. The held-out PSNR of each preset is shown beside that of its light fit
-alone (no view or texel stage), which separates the fit's interpolation from the rate's error.
-Prints tables, then one JSON line.
+alone (no view or texel stage), which separates the fit's interpolation from the rate's error;
+then balanced's stages at each of ``--heldout-ratios`` (fitted without the held-out lights) give
+the largest ratio whose held-out PSNR is within 1 dB of the ceiling. Prints tables, then one JSON
+line.
 
     python benchmarks/bench_compress.py [--stores DIR] [--materials beetle,pebbles] \
         [--repeat 3] [--crop 0:128,0:128] [--presets-only]
@@ -48,8 +50,9 @@ def child(
     store: str, crop: str | None, name: str, budget: float | None, order: int, mode: str
 ) -> dict:
     """One compression in this process. ``mode``: ``report`` (the bundle and every measure of
-    ``btfquilt compress``), ``budget`` (the same without the held-out fit) or ``time`` (the
-    compression alone, for its time and peak memory)."""
+    ``btfquilt compress``), ``budget`` (the same without the held-out fit), ``time`` (the
+    compression alone, for its time and peak memory) or ``heldout`` (the held-out PSNR alone of
+    the preset's stages at the ratio ``budget``)."""
     import numpy as np
 
     from btfquilt.compress import compress, preset
@@ -57,6 +60,17 @@ def child(
 
     btf = _open(store, crop)
     cfg = preset(name)
+    if mode == "heldout":  # the preset's stages at another ratio: its held-out PSNR alone
+        from btfquilt.compress.codec import payload_bytes, resolve
+        from btfquilt.compress.run import heldout_psnr
+
+        cfg = cfg.with_(target_ratio=budget)
+        ratio = float(np.prod(btf.shape)) / payload_bytes(resolve(cfg, btf.shape), btf.shape)
+        return {
+            "target_ratio": budget,
+            "ratio": round(ratio, 1),
+            "psnr_heldout": heldout_psnr(btf, cfg),
+        }
     if budget is not None:  # the paper's method at a budget: SH order, texel PCA, half floats
         cfg = cfg.with_(light_order=order, texel_stage="pca", target_ratio=budget)
     from btfquilt.compress import _kernels  # JIT warm-up outside the clock
@@ -136,6 +150,11 @@ def main() -> None:
     p.add_argument(
         "--presets-only", action="store_true", help="skip the budgets and per-view PCA (quicker)"
     )
+    p.add_argument(
+        "--heldout-ratios",
+        default="300,130,65,40,30,20",
+        help="ratios at which balanced's stages are fitted without the held-out lights",
+    )
     p.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.child:
@@ -145,6 +164,7 @@ def main() -> None:
         return
 
     orders = [int(x) for x in a.orders.split(",")]
+    heldout_ratios = [float(x) for x in a.heldout_ratios.split(",")]
     results: dict[str, Any] = {"benchmark": "compress", "crop": a.crop, "materials": {}}
     for mat in a.materials.split(","):
         store = Path(a.stores) / f"{mat}-256.btf.zarr"
@@ -205,6 +225,16 @@ def main() -> None:
         results["materials"][mat] = {"presets": {n: _summary(r) for n, r in rows.items()}}
         if a.presets_only:
             continue
+        ceiling = bal["psnr_heldout_raw_interpolation"]
+        sweep = [run_child(s, a.crop, "balanced", r, 0, "heldout") for r in heldout_ratios]
+        within = [x["ratio"] for x in sweep if x["psnr_heldout"] >= ceiling - 1.0]
+        print(
+            f"balanced's stages, held-out PSNR by ratio (ceiling {ceiling:.2f}; within 1 dB "
+            + (f"up to {max(within):.0f}:1" if within else "at none")
+            + "): "
+            + "  ".join(f"{x['ratio']:.0f}:1 {x['psnr_heldout']:.2f}" for x in sweep)
+        )
+        results["materials"][mat]["heldout_by_ratio"] = sweep
         pv = per_view(s, a.crop)
         budget_rows = []
         for budget, ours in zip(BUDGETS, ("balanced", "small"), strict=True):
