@@ -8,7 +8,7 @@ computes the same model streaming over tiles of texels through Dask instead, in 
 by the tile (and on a cluster), with the same arithmetic per texel.
 
 Memory: the texel vectors (H*W x J*K*3 float32), a batch of :data:`VIEW_BATCH` views' light
-coefficients (K/L of a float32 view each), and the views being read.
+coefficients (K/L of a float32 view each) and :data:`FIT_AHEAD` more, and the views being read.
 
 Stages (see :mod:`.config`): for each view, the light fit is one (K, L) matrix times the view's
 (L, H*W*3) samples; the view stage is the eigen-decomposition of the V x V Gram matrix of those
@@ -65,8 +65,11 @@ ZARR_READ = {"codec_pipeline.batch_size": 64}
 #: Readers of the view statistics: those read a chunk tile of each view, whose chunks zarr
 #: fetches one at a time, so the reads wait more than they compute.
 PARTIAL_READERS = 4
-#: Views fitted ahead (their coefficients, K/L of a view, wait while a batch is projected).
-FIT_AHEAD = 4
+#: Views fitted ahead (their coefficients, K/L of a view, wait while a batch is projected): a
+#: batch's worth, so the readers fill the next batch while the last one is projected. 8 instead
+#: of 4 measured 15.5-16.5 s against 16.6-18.7 s (balanced, weave, 3 runs each, alternated), for
+#: about 100 MiB more at the peak.
+FIT_AHEAD = 8
 #: Views whose light coefficients are projected onto the view basis together: each pass adds
 #: to every texel vector, so fewer passes read them less often, but each view held is 27 MiB
 #: at 256x256 texels and HSH order 6. 8 views measured as fast as 16 (balanced, weave, 3 runs
@@ -295,7 +298,10 @@ def texel_vectors(
         for i, a in iter_ahead(fit, v, progress, "fit lights", FIT_AHEAD):
             x[:, i] = a
         return x.reshape(n, -1)
-    x = np.zeros((n, view_factor.shape[1], k * 3), np.float32)
+    # Zeroed before the readers start: its page faults, taken while they map and unmap their
+    # buffers, stalled the first batch by 1-4 s (weave, fresh processes; 0.5 s this way).
+    x = np.empty((n, view_factor.shape[1], k * 3), np.float32)
+    x.fill(0.0)
     batch: list[F32] = []  # a few views' coefficients, (n, K*3) each, as the readers return them
     for i, a in iter_ahead(fit, v, progress, "fit lights", FIT_AHEAD):
         batch.append(a.reshape(n, k * 3))
