@@ -146,6 +146,51 @@ def test_entry_point_runs_as_a_module():
     assert r.stdout.startswith("btfquilt ")
 
 
+# A Ctrl-C that lands in a ctypes callback (as in llvmlite's, while numba compiles) is printed
+# and dropped there: then the loop went on, or an error followed (numba's cache, RuntimeError).
+_SWALLOWED_CTRL_C = """
+import contextlib, ctypes, signal, sys
+from btfquilt._progress import ctrl_c_checked, progress_bar
+
+@ctypes.CFUNCTYPE(None)
+def callback():
+    signal.raise_signal(signal.SIGINT)
+
+checked, after = sys.argv[1] == "checked", sys.argv[2]
+try:
+    with ctrl_c_checked() if checked else contextlib.nullcontext():
+        callback()
+        if after == "error":
+            raise RuntimeError("no compiled object yet")
+        for _ in progress_bar(range(3), enabled=False):
+            pass
+    print("went on")
+except KeyboardInterrupt:
+    print("interrupted")
+"""
+
+
+@pytest.mark.parametrize("after", ["loop", "error"])
+def test_ctrl_c_dropped_in_a_callback_still_stops(tmp_path, after):
+    script = tmp_path / "swallow.py"
+    script.write_text(_SWALLOWED_CTRL_C)
+
+    def run(mode: str) -> tuple[str, str]:
+        p = interruptible(
+            [sys.executable, str(script), mode, after],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        out, err = p.communicate(timeout=60)
+        return out.strip(), err
+
+    out, err = run("plain")  # the premise: the interrupt is lost
+    assert "Exception ignored" in err and "KeyboardInterrupt" in err
+    assert out == ("went on" if after == "loop" else ""), err
+    out, err = run("checked")
+    assert "Exception ignored" in err
+    assert out == "interrupted", err
+
+
 @pytest.mark.parametrize("delay", [0.0, 0.4, 1.5])
 def test_ctrl_c_stops_cleanly_and_leaves_nothing(tmp_path, delay):
     import signal

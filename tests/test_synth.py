@@ -502,8 +502,8 @@ def test_ctrl_c_stops_quilting_on_every_thread(tmp_path):
     out = tmp_path / "out.png"
     cmd = [sys.executable, "-m", "btfquilt", "quilt-image", str(tmp_path / "in.png")]
     cmd += ["-o", str(out), "--overlap", "10"]
-    # The same command, small, first: its kernels compiled and cached. A Ctrl-C that lands in
-    # numba's compiler is swallowed by a ctypes callback there, and the quilting goes on.
+    # The same command, small, first: its kernels compiled and cached, so that the Ctrl-C lands
+    # in the quilting's threads (one in numba's compiler: test_cli's dropped-in-a-callback).
     subprocess.run([*cmd, "--size", "64"], check=True, capture_output=True)
     out.unlink()
     p = interruptible([*cmd, "--size", "8000"], stderr=subprocess.PIPE, text=True)

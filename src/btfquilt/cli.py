@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from ._progress import ctrl_c_checked
 from .errors import BtfquiltError
 
 DEFAULT_MATERIAL = "beetle"
@@ -736,7 +737,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
-        result = args.run(args)
+        with ctrl_c_checked():
+            result = args.run(args)
     except BtfquiltError as e:
         print(f"btfquilt {args.command}: error: {e}", file=sys.stderr)
         return 2
