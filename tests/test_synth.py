@@ -507,7 +507,9 @@ def test_ctrl_c_stops_quilting_on_every_thread(tmp_path):
     subprocess.run([*cmd, "--size", "64"], check=True, capture_output=True)
     out.unlink()
     p = interruptible([*cmd, "--size", "8000"], stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # well into the quilting (minutes in all), on its threads
+    # Well into the quilting (minutes in all), on its threads: past loading the cached kernels,
+    # which took more than 4 s once under the suite's load (the Ctrl-C was lost in numba).
+    time.sleep(8.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=30)
     assert p.returncode == 130, err
