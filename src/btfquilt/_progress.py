@@ -25,9 +25,7 @@ def progress_bar(
     enabled: bool | None = None,
 ) -> Iterator[T]:
     """Iterate ``items`` with a bar; ``enabled=None`` shows it only when stderr is a terminal."""
-    for item in _bar(items, total=total, desc=desc, unit=unit, enabled=enabled):
-        _check()
-        yield item
+    yield from _bar(items, total=total, desc=desc, unit=unit, enabled=enabled)
 
 
 def progress_counter(
@@ -75,6 +73,13 @@ def _check() -> None:
 
 
 class _Bar(tqdm):
+    """A bar whose every step raises a remembered Ctrl-C (see :func:`ctrl_c_checked`)."""
+
+    def __iter__(self) -> Iterator[Any]:
+        for item in super().__iter__():
+            _check()
+            yield item
+
     def update(self, n: float | None = 1) -> bool | None:
         _check()
         return super().update(n)
