@@ -273,7 +273,7 @@ class BTFWriter:
     def __enter__(self) -> BTFWriter:
         h, w = self._size
         nv, nl = len(self._head.views), len(self._head.lights)
-        th, tw = _tile(h), _tile(w)
+        th, tw, lc = _tile(h), _tile(w), min(LIGHT_CHUNK, nl)
         with contextlib.ExitStack() as stack:
             tmp = stack.enter_context(atomic_dir(self.path, self._force))
             with deferred_interrupt():
@@ -283,8 +283,8 @@ class BTFWriter:
                     "data",
                     shape=(nv, nl, h, w, 3),
                     dtype=self._dtype,
-                    chunks=(1, min(LIGHT_CHUNK, nl), th, tw, 3),
-                    shards=(1, nl, -(-h // th) * th, -(-w // tw) * tw, 3),
+                    chunks=(1, lc, th, tw, 3),
+                    shards=(1, -(-nl // lc) * lc, -(-h // th) * th, -(-w // tw) * tw, 3),
                     compressors=COMPRESSOR,
                     fill_value=0.0,
                 )
