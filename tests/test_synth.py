@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 from PIL import Image
 from tolerances import TOL
 
@@ -18,6 +20,7 @@ from btfquilt.synth.metrics import seam_ratio
 from btfquilt.synth.quilt import (
     TRIAL_PATCHES,
     TRIAL_SEAM_RATIO,
+    _grid,
     _shortlist,
     overlap_choices,
     random_tiling,
@@ -256,6 +259,34 @@ def test_map_is_valid_and_patches_are_verbatim_copies(texture, size, tileable):
         if tileable:  # a patch may wrap around the output
             dr, dc = dr % size[0], dc % size[1]
         assert len(np.unique(dr)) == 1 and len(np.unique(dc)) == 1
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    size=st.tuples(st.integers(33, 80), st.integers(33, 80)),
+    overlap=st.integers(1, 12),
+    tileable=st.booleans(),
+)
+def test_every_texel_is_written_by_the_patch_its_id_names(texture, size, overlap, tileable):
+    patch = 32
+    assume(not tileable or min(size) >= 2 * (patch - overlap))
+    qm = quilt(texture, size, patch=patch, overlap=overlap, seed=1, tileable=tileable)
+    ys, xs = _grid(size[0], patch, overlap, tileable), _grid(size[1], patch, overlap, tileable)
+    rows, cols = np.mgrid[: size[0], : size[1]]
+    ids = qm.patch_ids.astype(int)
+    # The id names the grid patch (row-major); the texel lies inside that patch's square.
+    y0, x0 = np.asarray(ys)[ids // len(xs)], np.asarray(xs)[ids % len(xs)]
+    dy, dx = rows - y0, cols - x0
+    if tileable:
+        dy, dx = dy % size[0], dx % size[1]
+    assert np.all((0 <= dy) & (dy < patch) & (0 <= dx) & (dx < patch))
+    # And it shows that patch's copy of the sample: one offset per patch.
+    for k in np.unique(ids):
+        at = ids == k
+        offsets = (qm.indices[..., 0].astype(int) - dy)[at], (qm.indices[..., 1] - dx)[at]
+        assert len(np.unique(offsets[0])) == 1 and len(np.unique(offsets[1])) == 1
 
 
 def test_same_seed_same_map(texture):

@@ -104,7 +104,7 @@ def _grid(n: int, patch: int, overlap: int, tileable: bool) -> list[int]:
     """Patch origins along one axis of length n."""
     step = patch - overlap
     if tileable:
-        k = max(2, round(n / step))
+        k = max(2, -(-n // step))  # spacing at most the step, so the patches cover n
         return [round(i * n / k) for i in range(k)]
     k = max(1, -(-(n - overlap) // step))
     return [i * step for i in range(k)]
