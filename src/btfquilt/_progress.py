@@ -1,5 +1,5 @@
 """Progress bars (tqdm on stderr), shown only on a terminal unless asked for, and the Ctrl-C
-they pass on (:func:`ctrl_c_checked`)."""
+they pass on (:func:`ctrl_c_checked`), as SIGTERM and SIGHUP."""
 
 from __future__ import annotations
 
@@ -11,9 +11,12 @@ from typing import Any, TypeVar
 
 from tqdm.auto import tqdm
 
+from ._atomic import STOP_SIGNALS, interrupt_for
+
 T = TypeVar("T")
 
-_ctrl_c = threading.Event()
+#: The stop signal caught within ctrl_c_checked, first one (read from any thread).
+_caught: list[int] = []
 
 
 def progress_bar(
@@ -38,38 +41,43 @@ def progress_counter(
 
 @contextlib.contextmanager
 def ctrl_c_checked() -> Iterator[None]:
-    """Within the block, Ctrl-C raises KeyboardInterrupt as usual and is also remembered: every
-    later step of a progress bar raises it again, and any error after it leaves the block as
-    KeyboardInterrupt. While numba compiles, a KeyboardInterrupt is printed and dropped in a
-    ctypes callback of llvmlite: the work went on, or numba's cache failed with a RuntimeError.
-    Only on the main thread, and only where Ctrl-C is not ignored (a background job)."""
-    if (
-        threading.current_thread() is not threading.main_thread()
-        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):
+    """Within the block, Ctrl-C raises KeyboardInterrupt as usual, SIGTERM and SIGHUP raise
+    :class:`~btfquilt._atomic.Terminated` (a KeyboardInterrupt, so the same cleanup runs), and
+    the signal is also remembered: every later step of a progress bar raises it again, and any
+    error after it leaves the block as that interrupt. While numba compiles, a
+    KeyboardInterrupt is printed and dropped in a ctypes callback of llvmlite: the work went on,
+    or numba's cache failed with a RuntimeError. Only on the main thread, and only for signals
+    at their default disposition (a background job ignores Ctrl-C, ``nohup`` SIGHUP)."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum: int, frame: Any) -> None:
-        _ctrl_c.set()
-        raise KeyboardInterrupt
+        if not _caught:
+            _caught.append(signum)
+        raise interrupt_for(signum)
 
-    _ctrl_c.clear()
-    previous = signal.signal(signal.SIGINT, handler)
+    _caught.clear()
+    previous: dict[int, Any] = {}
+    for s in STOP_SIGNALS:
+        default = signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL
+        if signal.getsignal(s) is default:
+            previous[s] = signal.signal(s, handler)
     try:
         yield
     except Exception:
-        if _ctrl_c.is_set():
-            raise KeyboardInterrupt from None
+        if _caught:
+            raise interrupt_for(_caught[0]) from None
         raise
     finally:
-        signal.signal(signal.SIGINT, previous)
-        _ctrl_c.clear()
+        for s, h in previous.items():
+            signal.signal(s, h)
+        _caught.clear()
 
 
 def _check() -> None:
-    if _ctrl_c.is_set():
-        raise KeyboardInterrupt
+    if _caught:
+        raise interrupt_for(_caught[0])
 
 
 class _Bar(tqdm):

@@ -7,7 +7,7 @@ On disk a BTF is a Zarr v3 store, ``NAME.btf.zarr``::
                         "name", "color_space": "linear-srgb", "provenance": {...},
                         "views": {"name", "theta_deg": [...], "phi_deg": [...]}, "lights": {...}}
       data/            float16 or float32, shape (V, L, H, W, 3); one shard per view,
-                       inner chunks of (1, 9, 128, 128, 3)
+                       inner chunks of (1, 9, 128, 128, 3), each with a CRC-32C
 
 so one view is one shard file, and a group of 9 lights or one tile of texels is a set of inner
 chunks that are read by byte range without decoding the rest. Values are linear RGB radiance
@@ -29,12 +29,14 @@ import numpy as np
 import zarr
 import zarr.codecs
 from numpy.typing import NDArray
+from zarr.core.metadata import ArrayV3Metadata
 
-from ._atomic import atomic_dir, deferred_interrupt
-from .directions import DirectionSet
+from ._atomic import STORE, atomic_dir, deferred_interrupt
+from ._store import CheckedStore, Members, StoreArray, describe, read_json, shard_key
+from .directions import MAX_DIRECTIONS, DirectionSet
 from .errors import BtfquiltError
 
-__all__ = ["BTF", "FORMAT_VERSION", "BTFWriter", "open_btf"]
+__all__ = ["BTF", "FORMAT_VERSION", "BTFWriter", "has_checksums", "open_btf", "verify_btf"]
 
 FORMAT_VERSION = 1
 COLOR_SPACES = ("linear-srgb",)
@@ -58,6 +60,14 @@ LIGHT_CHUNK = 9
 #: Blosc's LZ4 on bit planes: on half-float views of the built-in materials it packs as tightly
 #: as zstd (1.16:1) and decodes twice as fast, which is most of the time of reading a view.
 COMPRESSOR = zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle")
+#: A CRC-32C after each inner chunk (Zarr puts one on each shard index already): damaged bytes
+#: are an error on reading, not wrong values. Stores written without it still read.
+CHECKSUM = zarr.codecs.Crc32cCodec()
+
+#: Bounds on what a store may declare, checked before anything is allocated.
+MAX_EDGE = 1 << 16
+#: One view (a shard) is decoded whole into memory.
+MAX_VIEW_BYTES = 1 << 34
 
 
 @dataclass(eq=False)
@@ -275,7 +285,7 @@ class BTFWriter:
         nv, nl = len(self._head.views), len(self._head.lights)
         th, tw, lc = _tile(h), _tile(w), min(LIGHT_CHUNK, nl)
         with contextlib.ExitStack() as stack:
-            tmp = stack.enter_context(atomic_dir(self.path, self._force))
+            tmp = stack.enter_context(atomic_dir(self.path, self._force, kind=STORE))
             with deferred_interrupt():
                 group = zarr.open_group(store=str(tmp), mode="w", zarr_format=3)
                 group.attrs.update(self._head.attrs())
@@ -285,8 +295,10 @@ class BTFWriter:
                     dtype=self._dtype,
                     chunks=(1, lc, th, tw, 3),
                     shards=(1, -(-nl // lc) * lc, -(-h // th) * th, -(-w // tw) * tw, 3),
-                    compressors=COMPRESSOR,
+                    compressors=(COMPRESSOR, CHECKSUM),
                     fill_value=0.0,
+                    # Every view a shard file, even all zeros: a missing one is then damage.
+                    config={"write_empty_chunks": True},
                 )
             self._output = stack.pop_all()  # from here on, __exit__ commits or cleans up
         return self
@@ -324,6 +336,11 @@ class BTFWriter:
         self._output.__exit__(exc_type, exc, tb)
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _table(attrs: Mapping[str, Any], key: str, path: Path) -> DirectionSet:
     t = attrs.get(key)
     if not isinstance(t, dict) or "theta_deg" not in t or "phi_deg" not in t:
@@ -339,28 +356,178 @@ def _table(attrs: Mapping[str, Any], key: str, path: Path) -> DirectionSet:
     return d
 
 
+#: Zarr's codecs that a store's data may name; anything else is refused before Zarr reads it.
+CODECS = frozenset({"bytes", "blosc", "zstd", "gzip", "crc32c", "transpose", "sharding_indexed"})
+_ARRAY_KEYS = "data/zarr.json"
+
+
+def _int_tuple(value: Any, positive: bool) -> tuple[int, ...] | None:
+    if not isinstance(value, list) or len(value) != 5:
+        return None
+    if not all(isinstance(n, int) and not isinstance(n, bool) for n in value):
+        return None
+    if any(n < (1 if positive else 0) for n in value):
+        return None
+    return tuple(value)
+
+
+def _codec_names(codecs: Any, where: Path, fld: str) -> list[tuple[str, Any]]:
+    """(name, configuration) of each codec of a list of Zarr v3 codec entries, all known."""
+    if not isinstance(codecs, list) or not codecs:
+        raise BtfquiltError(
+            f"expected a list of codecs, got {_short(codecs)}", path=where, field=fld
+        )
+    out = []
+    for c in codecs:
+        if isinstance(c, dict):
+            name, config = c.get("name"), c.get("configuration", {})
+        else:  # a name alone
+            name, config = c, {}
+        if not isinstance(name, str) or name not in CODECS:
+            raise BtfquiltError(
+                f"unknown codec {_short(name)}; expected one of {', '.join(sorted(CODECS))}",
+                path=where,
+                field=fld,
+            )
+        if not isinstance(config, dict):
+            raise BtfquiltError(
+                f"codec {name}: expected a configuration object", path=where, field=fld
+            )
+        out.append((name, config))
+    return out
+
+
+def _check_array(meta: Any, where: Path) -> bool:
+    """Check the data array's metadata before Zarr reads it, without allocating anything;
+    returns whether its chunks carry CRC-32C checksums."""
+    if not isinstance(meta, dict):
+        raise BtfquiltError("expected a JSON object", path=where)
+    if meta.get("node_type") == "group":
+        raise BtfquiltError("expected an array, found a group", path=where, field="node_type")
+    if meta.get("zarr_format") != 3 or meta.get("node_type") != "array":
+        raise BtfquiltError(
+            "expected a Zarr v3 array (zarr_format 3, node_type 'array')", path=where
+        )
+    shape = _int_tuple(meta.get("shape"), positive=False)
+    if shape is None or shape[4] != 3:
+        raise BtfquiltError(
+            f"expected 5 non-negative integers (view, light, row, col, 3), got "
+            f"{_short(meta.get('shape'))}",
+            path=where,
+            field="shape",
+        )
+    if min(shape) == 0:
+        raise BtfquiltError(f"empty array of shape {shape}", path=where, field="shape")
+    if max(shape[:2]) > MAX_DIRECTIONS:
+        raise BtfquiltError(
+            f"{shape[0]} views, {shape[1]} lights; at most {MAX_DIRECTIONS} are read",
+            path=where,
+            field="shape",
+        )
+    if max(shape[2:4]) > MAX_EDGE:
+        raise BtfquiltError(
+            f"{shape[2]} x {shape[3]} texels; at most {MAX_EDGE} a side are read",
+            path=where,
+            field="shape",
+        )
+    dtype = meta.get("data_type")
+    if not isinstance(dtype, str) or dtype not in DTYPES:
+        raise BtfquiltError(
+            f"expected float16 or float32, got {_short(dtype)}", path=where, field="data_type"
+        )
+    item = np.dtype(dtype).itemsize
+    if int(np.prod(shape[1:], dtype=object)) * item > MAX_VIEW_BYTES:
+        raise BtfquiltError(
+            f"a view of {shape[1:]} is over {MAX_VIEW_BYTES} bytes", path=where, field="shape"
+        )
+    grid = meta.get("chunk_grid")
+    chunks = (
+        _int_tuple(grid.get("configuration", {}).get("chunk_shape"), positive=True)
+        if isinstance(grid, dict)
+        and grid.get("name") == "regular"
+        and isinstance(grid.get("configuration"), dict)
+        else None
+    )
+    if chunks is None:
+        raise BtfquiltError(
+            "expected a regular grid of 5 positive integers", path=where, field="chunk_grid"
+        )
+    if chunks[0] != 1 or any(c < n for c, n in zip(chunks[1:], shape[1:], strict=True)):
+        raise BtfquiltError(
+            f"expected one chunk (shard) per view, at least (1, *{shape[1:]}), got {chunks}",
+            path=where,
+            field="chunk_grid",
+        )
+    if int(np.prod(chunks, dtype=object)) * item > MAX_VIEW_BYTES:
+        raise BtfquiltError(
+            f"a chunk of {chunks} is over {MAX_VIEW_BYTES} bytes", path=where, field="chunk_grid"
+        )
+    keys = meta.get("chunk_key_encoding")
+    if not (
+        isinstance(keys, dict)
+        and keys.get("name") == "default"
+        and isinstance(keys.get("configuration", {}), dict)
+        and keys.get("configuration", {}).get("separator", "/") == "/"
+    ):
+        raise BtfquiltError(
+            "expected Zarr's default keys with '/'", path=where, field="chunk_key_encoding"
+        )
+    if meta.get("storage_transformers", []) != []:
+        raise BtfquiltError(
+            "storage transformers are not read", path=where, field="storage_transformers"
+        )
+    checksums = False
+    for name, config in _codec_names(meta.get("codecs"), where, "codecs"):
+        checksums |= name == "crc32c"
+        if name == "sharding_indexed":
+            inner = _int_tuple(config.get("chunk_shape"), positive=True)
+            if inner is None or any(c % i for c, i in zip(chunks, inner, strict=True)):
+                raise BtfquiltError(
+                    f"expected an inner chunk shape of 5 positive integers dividing {chunks}, "
+                    f"got {_short(config.get('chunk_shape'))}",
+                    path=where,
+                    field="codecs",
+                )
+            inner_codecs = _codec_names(config.get("codecs"), where, "codecs")
+            checksums |= any(n == "crc32c" for n, _ in inner_codecs)
+            _codec_names(config.get("index_codecs", [{"name": "bytes"}]), where, "index_codecs")
+    return checksums
+
+
 def open_btf(path: str | os.PathLike[str]) -> BTF:
     """Open a ``.btf.zarr`` store lazily, validating its layout and direction tables.
 
-    Values are checked to be finite as they are read.
+    The store's files are read as untrusted input (:mod:`btfquilt._store`): metadata bounded in
+    size and nesting and checked before anything is allocated, only regular files read. Values
+    are checked to be finite as they are read, and reads name a damaged or missing shard
+    (missing is damage only in a store written with checksums; see :func:`has_checksums`).
     """
     path = Path(path)
     if not path.exists():
         raise BtfquiltError("no such file or folder", path=path)
-    try:
-        group = zarr.open_group(store=str(path), mode="r")
-    except Exception as e:  # zarr raises several types for a folder that is not a store
-        raise BtfquiltError(f"not a Zarr store ({type(e).__name__}: {e})", path=path) from None
-    attrs = dict(group.attrs)
+    if not path.is_dir():
+        raise BtfquiltError("not a Zarr store (expected a folder NAME.btf.zarr)", path=path)
+    members = Members(path)
+    group = read_json(members, "zarr.json")
+    if group is None:
+        raise BtfquiltError("not a Zarr store (no zarr.json)", path=path)
+    where = path / "zarr.json"
+    if not isinstance(group, dict) or group.get("zarr_format") != 3:
+        raise BtfquiltError("not a Zarr v3 store (expected zarr_format 3)", path=where)
+    if group.get("node_type") != "group":
+        raise BtfquiltError("expected a group (node_type 'group')", path=where, field="node_type")
+    attrs = group.get("attributes", {})
+    if not isinstance(attrs, dict):
+        raise BtfquiltError("expected an object", path=where, field="attributes")
     head = attrs.get("btfquilt")
     if not isinstance(head, dict) or head.get("format") != "btf":
         raise BtfquiltError(
             'not a btfquilt BTF store (expected {"format": "btf"})', path=path, field="btfquilt"
         )
     version = head.get("version")
-    if not isinstance(version, int) or version < 1:
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         raise BtfquiltError(
-            f"expected an integer format version, got {version!r}",
+            f"expected an integer format version, got {_short(version)}",
             path=path,
             field="btfquilt.version",
         )
@@ -371,24 +538,89 @@ def open_btf(path: str | os.PathLike[str]) -> BTF:
             path=path,
             field="btfquilt.version",
         )
-    try:
-        data = group["data"]
-    except KeyError:
-        raise BtfquiltError("missing array", path=path, field="data") from None
-    if not isinstance(data, zarr.Array):
-        raise BtfquiltError("expected an array, found a group", path=path, field="data")
     provenance = attrs.get("provenance", {})
     if not isinstance(provenance, dict):
         raise BtfquiltError("expected an object", path=path, field="provenance")
+    views, lights = _table(attrs, "views", path), _table(attrs, "lights", path)
+    meta = read_json(members, _ARRAY_KEYS)
+    if meta is None:
+        raise BtfquiltError("missing array", path=path, field="data")
+    where = path / _ARRAY_KEYS
+    checksums = _check_array(meta, where)
+    shape = meta["shape"]
+    for n, d, what in ((shape[0], views, "views"), (shape[1], lights, "lights")):
+        if n != len(d):
+            raise BtfquiltError(
+                f"{n} {what} in the data but {len(d)} in the table", path=path, field=what
+            )
+    # Stores written with checksums have every shard; older ones left out all-zero views.
+    members.require_shards = checksums
+    try:
+        array = zarr.open_array(store=CheckedStore(members), path="data", mode="r", zarr_format=3)
+    except BtfquiltError:
+        raise
+    except Exception as e:  # whatever Zarr raises on metadata it cannot use
+        raise BtfquiltError(f"not a readable Zarr array ({describe(e)})", path=where) from None
     return BTF(
-        data,
-        _table(attrs, "views", path),
-        _table(attrs, "lights", path),
+        StoreArray(array, members),
+        views,
+        lights,
         name=str(attrs.get("name", path.name)),
         color_space=str(attrs.get("color_space", "")),
         provenance=provenance,
         path=path,
     )
+
+
+def has_checksums(btf: BTF) -> bool:
+    """Whether ``btf``'s store checksums its chunks (a CRC-32C codec, written since format
+    version 1 stores carry one): damaged bytes then fail to read, and every view has its shard.
+    False for an in-memory BTF and for stores written by older versions."""
+    data = btf.data
+    meta = getattr(data, "metadata", None) if isinstance(data, zarr.Array) else None
+    if not isinstance(meta, ArrayV3Metadata):
+        return False
+    codecs: list[Any] = []
+    for c in meta.codecs:
+        codecs.extend(c.codecs if isinstance(c, zarr.codecs.ShardingCodec) else [c])
+    return any(isinstance(c, zarr.codecs.Crc32cCodec) for c in codecs)
+
+
+def verify_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
+    """Read every view's shard of an opened store whole: its checksums (when it has them) and
+    its values (finite); the first damaged shard raises a :class:`BtfquiltError` naming it.
+
+    Returns ``{"shards", "absent_shards", "checksums", "verdict"}``; absent shards (all-zero
+    views) occur only in stores written by older versions, which have no checksums.
+    """
+    from ._progress import progress_bar
+
+    data, members = btf.data, getattr(btf.data, "members", None)
+    if not isinstance(data, StoreArray) or not isinstance(members, Members):
+        raise BtfquiltError("only a store on disk can be verified", path=btf.path)
+    checksums, read, absent = has_checksums(btf), 0, 0
+    views = range(btf.shape[0])
+    for v in progress_bar(views, total=len(views), desc="verify", unit="shard", enabled=progress):
+        key = shard_key(v)
+        if members.check(key) is None:  # allowed only without checksums
+            absent += 1
+            continue
+        if not np.all(np.isfinite(data[v])):
+            raise BtfquiltError(
+                f"the shard of view {v} holds non-finite values (NaN or inf)",
+                path=members.root / key,
+                field="data",
+            )
+        read += 1
+    if checksums:
+        verdict = f"ok: {read} shards read whole, every CRC-32C checksum matched, values finite"
+    else:
+        zeros = f", {absent} absent (all-zero views)" if absent else ""
+        verdict = (
+            f"ok without checksums: {read} shards read whole{zeros}, values finite; written by "
+            "an older btfquilt, so damaged bytes that still decode would go unnoticed"
+        )
+    return {"shards": read, "absent_shards": absent, "checksums": checksums, "verdict": verdict}
 
 
 def store_bytes(path: str | os.PathLike[str]) -> int:

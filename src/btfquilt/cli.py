@@ -2,25 +2,80 @@
 
 The command line, ``btfquilt SUBCOMMAND ...``: each subcommand parses, calls the library, reports.
 
-Expected failures (:class:`~btfquilt.errors.BtfquiltError`) print one line and exit 2; Ctrl-C
-stops cleanly (exit 130), leaving no partial output.
+Expected failures (:class:`~btfquilt.errors.BtfquiltError`), and errors of the machine
+(OSError: a full disk, a read-only folder), print one line and exit 2; Ctrl-C, SIGTERM and SIGHUP
+stop cleanly (exit 128 + the signal: 130, 143, 129), leaving no partial output. Numbers given as
+options are checked when they are parsed (finite, within range). When the reader of stdout goes
+away (``btfquilt info X | head -1``) the command ends quietly with exit 1: its output was not
+all delivered.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
+import math
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from ._atomic import interrupt_status
 from ._progress import ctrl_c_checked
 from .errors import BtfquiltError
 
 DEFAULT_MATERIAL = "beetle"
+
+
+# -- argument types: numbers are finite and within range, or refused before anything runs -------
+
+
+def _bounded(
+    kind: type[int] | type[float],
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    above: bool = False,
+) -> Callable[[str], Any]:
+    """An argparse type: a finite ``kind`` (int or float) in [lo, hi], or (lo, hi] with
+    ``above``; ``nan`` and ``inf`` are refused."""
+    noun = "an integer" if kind is int else "a number"
+    if lo is not None and hi is not None:
+        want = f"{noun} {'>' if above else '>='} {lo:g} and <= {hi:g}"
+        if kind is int and not above:
+            want = f"{noun} from {int(lo)} to {int(hi)}"
+    elif lo is not None:
+        want = f"{noun} {'>' if above else '>='} {lo:g}"
+    elif hi is not None:
+        want = f"{noun} <= {hi:g}"
+    else:
+        want = "a finite number" if kind is float else noun
+
+    def parse(text: str) -> Any:
+        try:
+            x = kind(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}") from None
+        if isinstance(x, float) and not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        if (lo is not None and (x <= lo if above else x < lo)) or (hi is not None and x > hi):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return x
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+#: Seeds: what ``numpy.random.default_rng`` takes, kept to 32 bits (JSON and the browser too).
+MAX_SEED = 2**32 - 1
+_SEED = _bounded(int, 0, MAX_SEED)
+_COUNT = _bounded(int, 1)  # frames, candidates, channels, ...
+_NONNEGATIVE = _bounded(int, 0)
+_POSITIVE = _bounded(float, 0, above=True)
 
 
 def _add_sample(sub: Any) -> None:
@@ -37,7 +92,7 @@ def _add_sample(sub: Any) -> None:
         help="view directions: ubo2003, ubo2014 or uniform-N (default ubo2003)",
     )
     p.add_argument("--light-directions", help="light directions, if not the view directions")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_SEED, default=0, help=f"0 to {MAX_SEED} (default 0)")
     p.add_argument("--supersample", type=int, default=2, help="rays per pixel per axis (default 2)")
     p.add_argument(
         "--dtype",
@@ -52,10 +107,12 @@ def _add_sample(sub: Any) -> None:
 
 
 def _sample(a: argparse.Namespace) -> dict[str, Any]:
+    from ._atomic import STORE, check_output
     from .btf import store_bytes
     from .directions import direction_set
     from .sample import sample_material
 
+    check_output(a.output, a.force, STORE)  # before the material is made
     if a.supersample < 1 or a.supersample > 8:
         raise BtfquiltError(f"expected 1 to 8, got {a.supersample}", field="--supersample")
     views = direction_set(a.directions)
@@ -87,6 +144,11 @@ def _add_info(sub: Any) -> None:
     p = sub.add_parser("info", help="describe a BTF store: shape, directions, size, value range")
     p.add_argument("path")
     p.add_argument("--json", action="store_true", help="print as one JSON object")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="read every shard whole, check its checksums and values, and print a verdict",
+    )
     p.set_defaults(run=_info)
 
 
@@ -94,9 +156,11 @@ def _info(a: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
     from ._progress import progress_bar
-    from .btf import open_btf, store_bytes
+    from .btf import open_btf, store_bytes, verify_btf
 
     btf = open_btf(a.path)
+    if a.verify:
+        return {"path": str(btf.path), **verify_btf(btf)}
     lo, hi, total, count = np.inf, -np.inf, np.zeros(3), 0
     for _, block in progress_bar(btf.iter_views(), total=btf.shape[0], desc="scan", unit="view"):
         lo, hi = min(lo, float(block.min())), max(hi, float(block.max()))
@@ -140,9 +204,12 @@ def _add_preview(sub: Any) -> None:
 
 
 def _preview(a: argparse.Namespace) -> dict[str, Any]:
+    from ._atomic import FILE, check_output, check_outputs
     from .btf import open_btf
     from .preview import save_contact_sheet
 
+    check_outputs([a.path], {"-o": a.output})
+    check_output(a.output, a.force, FILE)
     if a.cell is not None and not 16 <= a.cell <= 1024:
         raise BtfquiltError(f"expected 16 to 1024 pixels, got {a.cell}", field="--cell")
     out = save_contact_sheet(open_btf(a.path), a.output, force=a.force, cell=a.cell)
@@ -180,9 +247,11 @@ def _add_import(sub: Any) -> None:
 def _import(a: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
+    from ._atomic import check_outputs
     from .btf import store_bytes
     from .io import import_btf
 
+    check_outputs([a.path], {"-o": a.output})
     t = time.perf_counter()
     btf = import_btf(
         a.path,
@@ -222,10 +291,12 @@ def _size(text: str) -> tuple[int, int]:
 def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
     """The options of the quilting itself, as ``quilt-image`` and ``synthesize`` share them."""
     p.add_argument("--size", type=_size, default=(256, 256), help="N or WxH (default 256)")
-    p.add_argument("--patch", type=int, default=32, help=f"patch edge in {unit} (default 32)")
+    p.add_argument(
+        "--patch", type=_bounded(int, 2), default=32, help=f"patch edge in {unit} (default 32)"
+    )
     p.add_argument(
         "--overlap",
-        type=int,
+        type=_NONNEGATIVE,
         help=f"overlap in {unit} (default: the narrowest of 1/3, 1/2, 5/8 of the patch whose "
         "first rows of patches join smoothly enough)",
     )
@@ -236,11 +307,13 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
         help="patch choice: the cheapest cut of the --candidates best matches (default), one "
         "within --p of equation (2), or within --tolerance of the best",
     )
-    p.add_argument("--candidates", type=int, default=16, help="short list of --rule seam")
-    p.add_argument("--p", type=float, default=0.1, help="tolerance p of equation (2)")
-    p.add_argument("--tolerance", type=float, default=0.1, help="Efros-Freeman tolerance")
+    p.add_argument("--candidates", type=_COUNT, default=16, help="short list of --rule seam")
+    p.add_argument("--p", type=_bounded(float, 0), default=0.1, help="tolerance p of equation (2)")
+    p.add_argument(
+        "--tolerance", type=_bounded(float, 0), default=0.1, help="Efros-Freeman tolerance"
+    )
     p.add_argument("--cut-cost", choices=("seam", "overlap"), default="seam", help="cut price")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_SEED, default=0, help=f"0 to {MAX_SEED} (default 0)")
     p.add_argument("--tileable", action="store_true", help="make the output tile seamlessly")
 
 
@@ -271,14 +344,16 @@ def _add_quilt_image(sub: Any) -> None:
 def _quilt_image(a: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
-    from ._atomic import atomic_file, check_output
+    from ._atomic import FILE, atomic_file, check_output, check_outputs
     from .synth.image import load_image, quilt_image, save_png, seam_overlay
     from .synth.metrics import seam_ratio
     from .synth.quilt import random_tiling
 
-    for out in (a.output, a.seams, a.map):
+    outputs = {"-o": a.output, "--seams": a.seams, "--map": a.map}
+    check_outputs([a.input], outputs)
+    for out in outputs.values():
         if out:
-            check_output(out, a.force)
+            check_output(out, a.force, FILE)
     image = load_image(a.input)
     t = time.perf_counter()
     result, qm = quilt_image(image, a.size, a.patch, a.overlap, **_quilt_options(a))
@@ -322,14 +397,14 @@ def _add_synthesize(sub: Any) -> None:
     )
     _add_quilt_options(p, "texels")
     p.add_argument("--features", choices=("metric", "paper"), default="metric")
-    p.add_argument("--bands", type=int, default=2, help="light bands matched (paper features)")
+    p.add_argument("--bands", type=_COUNT, default=2, help="light bands matched (paper features)")
     p.add_argument(
         "--max-theta",
-        type=float,
+        type=_bounded(float, 0, 90),
         default=30.0,
         help="views matched (paper features): within this many degrees of the normal",
     )
-    p.add_argument("--channels", type=int, default=16, help="feature channels (default 16)")
+    p.add_argument("--channels", type=_COUNT, default=16, help="feature channels (default 16)")
     p.add_argument("--preview", help="preview PNG (default: the output with .png)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -337,7 +412,7 @@ def _add_synthesize(sub: Any) -> None:
 
 
 def _synthesize(a: argparse.Namespace) -> dict[str, Any]:
-    from ._atomic import atomic_file, check_output
+    from ._atomic import FILE, atomic_file, check_output, check_outputs
     from .compress import load_bundle
     from .compress.bundle import QUILTING_MAP, attach_quilting_map
     from .synth.material import btf_seam_ratio, preview, synthesize
@@ -349,9 +424,10 @@ def _synthesize(a: argparse.Namespace) -> dict[str, Any]:
     shown = Path(a.preview) if a.preview else None
     if shown is None and out is not None:
         shown = out.with_name(out.name.split(".")[0] + ".png")
+    check_outputs([a.material], {"-o": out, "--preview": shown})
     for path in (out, shown):
         if path is not None:
-            check_output(path, a.force)
+            check_output(path, a.force, FILE)
     bundle = Path(a.material)
     if a.into_bundle and not a.force and (bundle / f"{QUILTING_MAP}.bin").exists():
         raise BtfquiltError(
@@ -408,11 +484,22 @@ def _add_demo(sub: Any) -> None:
     p.add_argument("-o", "--output", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--material", default=DEFAULT_MATERIAL, help="built-in material to sample")
     p.add_argument("--btf", help="use this BTF store (e.g. an imported one) instead of sampling")
-    p.add_argument("--size", type=int, default=64, help="sample edge in texels (default 64)")
-    p.add_argument("--patch", type=int, default=32, help="patch edge (default 32)")
-    p.add_argument("--output-size", type=int, default=256, help="synthesized edge (default 256)")
-    p.add_argument("--render-size", type=int, default=512, help="figure edge in pixels")
-    p.add_argument("--frames", type=int, default=48, help="turntable frames (default 48)")
+    p.add_argument(
+        "--size", type=_bounded(int, 8, 4096), default=64, help="sample edge in texels (default 64)"
+    )
+    p.add_argument("--patch", type=_bounded(int, 2), default=32, help="patch edge (default 32)")
+    p.add_argument(
+        "--output-size",
+        type=_bounded(int, 1, 65536),
+        default=256,
+        help="synthesized edge (default 256)",
+    )
+    p.add_argument(
+        "--render-size", type=_bounded(int, 16, 16384), default=512, help="figure edge in pixels"
+    )
+    p.add_argument(
+        "--frames", type=_bounded(int, 1, 100000), default=48, help="turntable frames (default 48)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=_demo)
@@ -456,14 +543,17 @@ def _add_render(sub: Any) -> None:
     )
     p.add_argument("--camera", help="orbit:AZ,EL,DIST or eye=X,Y,Z;target=X,Y,Z;fov=DEG")
     p.add_argument("--size", type=_size, default=(768, 1024), help="WxH (default 1024x768)")
-    p.add_argument("--uv-scale", type=float, default=1.0, help="texture repeats (default 1)")
-    p.add_argument("--exposure", type=float, default=1.0)
+    p.add_argument(
+        "--uv-scale", type=_bounded(float, 0, 1e6, above=True), default=1.0,
+        help="texture repeats (default 1)",
+    )  # fmt: skip
+    p.add_argument("--exposure", type=_bounded(float, 0, 1e12, above=True), default=1.0)
     p.add_argument("--tonemap", choices=("clip", "reinhard", "aces"), default="aces")
     p.add_argument("--filter", choices=("nearest", "bilinear", "full"), default="full")
     p.add_argument("--overlay", choices=("none", "quilting-map", "seams"), default="none")
     p.add_argument(
         "--components",
-        type=int,
+        type=_NONNEGATIVE,
         default=REALTIME_COMPONENTS,
         help=f"texel components decoded (default {REALTIME_COMPONENTS}; 0: all)",
     )
@@ -473,16 +563,19 @@ def _add_render(sub: Any) -> None:
         help="render the dense sample NAME.btf.zarr itself (uncompressed) through the same map",
     )
     p.add_argument("--turntable", help="also write a turntable video, NAME.mp4")
+    _add_any_sample(p)
     p.add_argument("--orbit", choices=("light", "camera"), default="light")
-    p.add_argument("--frames", type=int, default=90, help="turntable frames (default 90)")
-    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument(
+        "--frames", type=_bounded(int, 1, 100000), default=90, help="turntable frames (default 90)"
+    )
+    p.add_argument("--fps", type=_bounded(float, 0, 1000, above=True), default=30.0)
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=_render)
 
 
 def _render(a: argparse.Namespace) -> dict[str, Any]:
-    from ._atomic import check_output
+    from ._atomic import FILE, check_output, check_outputs
     from .render.camera import parse_camera, parse_light
     from .render.context import gl_info
     from .render.mesh import get_mesh
@@ -496,15 +589,19 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
     )
     from .render.video import write_video
 
-    check_output(a.output, a.force)
+    inputs = [a.bundle, a.qmap, a.dense, a.mesh]  # a mesh file; a built-in name is no file
+    check_outputs(inputs, {"-o": a.output, "--turntable": a.turntable})
+    check_output(a.output, a.force, FILE)
     if a.turntable:
-        check_output(a.turntable, a.force)
+        check_output(a.turntable, a.force, FILE)
     if a.frames < 1:
         raise BtfquiltError(f"expected at least 1 frame, got {a.frames}", field="frames")
     mesh = get_mesh(a.mesh)
     camera = parse_camera(a.camera) if a.camera else default_camera(mesh)
     lights = [parse_light(s) for s in a.light] if a.light else default_lights(mesh)
-    material = load_material(a.bundle, a.qmap, a.components or None, a.dense)
+    material = load_material(
+        a.bundle, a.qmap, a.components or None, a.dense, any_sample=a.any_sample
+    )
     kw = {
         "exposure": a.exposure,
         "tonemap": a.tonemap,
@@ -534,23 +631,27 @@ def _add_compress(sub: Any) -> None:
         "--preset", default="balanced", help="paper, balanced or small (default balanced)"
     )
     p.add_argument("--basis", choices=("sh", "hsh"), help="light basis")
-    p.add_argument("--light-order", type=int, help="light basis order n (n*n coefficients)")
+    p.add_argument("--light-order", type=_COUNT, help="light basis order n (n*n coefficients)")
     p.add_argument("--transfer", choices=("linear", "srgb"), help="domain of the fit")
     p.add_argument(
-        "--view-components", type=int, help="view PCA weights J (0: keep every view sample)"
+        "--view-components",
+        type=_NONNEGATIVE,
+        help="view PCA weights J (0: keep every view sample)",
     )
-    p.add_argument("--texel-components", type=int, help="texel PCA components M (0: none)")
-    p.add_argument("--target-ratio", type=float, help="choose M to reach this ratio")
+    p.add_argument("--texel-components", type=_NONNEGATIVE, help="texel PCA components M (0: none)")
+    p.add_argument("--target-ratio", type=_bounded(float, 1), help="choose M to reach this ratio")
     p.add_argument("--quantization", choices=("float16", "uint8"))
-    p.add_argument("--regularization", type=float, help="relative Tikhonov weight (1e-4)")
-    p.add_argument("--seed", type=int)
+    p.add_argument(
+        "--regularization", type=_bounded(float, 0), help="relative Tikhonov weight (1e-4)"
+    )
+    p.add_argument("--seed", type=_SEED, help=f"0 to {MAX_SEED}")
     p.add_argument("--no-holdout", action="store_true", help="skip the held-out-light measure")
     p.add_argument(
         "--scheduler",
         help="stream over texel tiles through Dask: 'threads' (here, bounded memory) or a "
         "dask.distributed scheduler address (tcp://HOST:8786); default: in memory",
     )
-    p.add_argument("--tile", type=int, help="tile edge in texels (default: the store's chunk)")
+    p.add_argument("--tile", type=_COUNT, help="tile edge in texels (default: the store's chunk)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(run=_compress)
@@ -573,16 +674,22 @@ def _add_evaluate_compression(sub: Any) -> None:
 
 
 def _evaluate_compression(a: argparse.Namespace) -> dict[str, Any]:
+    from ._atomic import FILE, check_output, check_outputs
     from .btf import open_btf
     from .compress.evaluate import plot_rate_distortion, rate_distortion, side_by_side
 
     try:
         orders = [int(x) for x in a.orders.split(",")]
         ratios = [float(x) for x in a.ratios.split(",")]
+        if not all(math.isfinite(r) and r >= 1 for r in ratios):
+            raise ValueError(a.ratios)
     except ValueError:
         raise BtfquiltError("expected comma-separated numbers", field="--orders/--ratios") from None
     out = Path(a.output)
     side = Path(a.side_by_side) if a.side_by_side else out.with_name(out.stem + "-side.png")
+    check_outputs([a.input], {"-o": out, "--side-by-side": side})
+    for path in (out, side):
+        check_output(path, a.force, FILE)
     btf = open_btf(a.input)
     if a.crop:
         from .io import crop
@@ -626,9 +733,11 @@ def _compress_config(a: argparse.Namespace) -> Any:
 
 
 def _compress(a: argparse.Namespace) -> dict[str, Any]:
+    from ._atomic import check_outputs
     from .btf import open_btf
     from .compress.run import compress_to_bundle
 
+    check_outputs([a.input], {"-o": a.output})
     cfg = _compress_config(a)
     return compress_to_bundle(
         open_btf(a.input),
@@ -650,6 +759,15 @@ def _add_dense(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_any_sample(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--any-sample",
+        action="store_true",
+        help="use a --qmap made from another sample than this bundle's material (its "
+        "sample_hash differs; refused otherwise)",
+    )
+
+
 def _add_view(sub: Any) -> None:
     p = sub.add_parser(
         "view", help="look at a material in the browser (WebGL2, a local server on 127.0.0.1)"
@@ -657,9 +775,13 @@ def _add_view(sub: Any) -> None:
     p.add_argument("bundle", help="a compressed material bundle, NAME.btfc")
     p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
     p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
-    p.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
+    p.add_argument(
+        "--port", type=_bounded(int, 0, 65535), default=0,
+        help="port on 127.0.0.1 (default: a free one)",
+    )  # fmt: skip
     p.add_argument("--no-browser", action="store_true", help="print the URL, open no browser")
     _add_dense(p)
+    _add_any_sample(p)
     p.set_defaults(run=_view)
 
 
@@ -673,6 +795,7 @@ def _view(a: argparse.Namespace) -> dict[str, Any]:
         port=a.port,
         open_browser=not a.no_browser,
         dense=a.dense,
+        any_sample=a.any_sample,
     )
 
 
@@ -683,6 +806,7 @@ def _add_export(sub: Any) -> None:
     p.add_argument("--qmap", help="a Quilting Map, NAME.qmap.npz (default: the bundle's own)")
     p.add_argument("--mesh", default="plane", help="plane, sphere, torus-knot or a mesh file")
     _add_dense(p)
+    _add_any_sample(p)
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(run=_export)
@@ -691,7 +815,10 @@ def _add_export(sub: Any) -> None:
 def _export(a: argparse.Namespace) -> dict[str, Any]:
     from .viewer.commands import run_export
 
-    return run_export(a.html, a.bundle, qmap=a.qmap, mesh=a.mesh, force=a.force, dense=a.dense)
+    return run_export(
+        a.html, a.bundle, qmap=a.qmap, mesh=a.mesh, force=a.force, dense=a.dense,
+        any_sample=a.any_sample,
+    )  # fmt: skip
 
 
 def _print(result: dict[str, Any], as_json: bool) -> None:
@@ -734,22 +861,54 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _say(line: str) -> None:
+    try:
+        print(line, file=sys.stderr)
+    except OSError:  # after SIGHUP the terminal may be gone
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
+        # Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt here, so outputs are cleaned up.
         with ctrl_c_checked():
             result = args.run(args)
     except BtfquiltError as e:
-        print(f"btfquilt {args.command}: error: {e}", file=sys.stderr)
+        _say(f"btfquilt {args.command}: error: {e}")
         return 2
-    except KeyboardInterrupt:
-        print(
-            f"btfquilt {args.command}: interrupted; unfinished outputs were removed",
-            file=sys.stderr,
-        )
-        return 130
-    _print(result, getattr(args, "json", False))
+    except KeyboardInterrupt as e:
+        _say(f"btfquilt {args.command}: interrupted; unfinished outputs were removed")
+        return interrupt_status(e)
+    except OSError as e:  # the machine's, not the input's: a full disk, a read-only folder
+        _say(f"btfquilt {args.command}: error: {_os_error(e)}")
+        return 2
+    try:
+        _print(result, getattr(args, "json", False))
+        sys.stdout.flush()
+    except BrokenPipeError:  # `btfquilt info X | head -1`: the reader has gone
+        _quiet_stdout()
+        return 1
     return 0
+
+
+def _os_error(e: OSError) -> str:
+    """``PATH: what`` of an OSError, as the other errors read."""
+    what = e.strerror or errno.errorcode.get(e.errno or 0) or str(e) or type(e).__name__
+    where = ": ".join(str(f) for f in (e.filename, e.filename2) if f is not None)
+    return f"{where}: {what}" if where else what
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe on stdout: point it at the null device, so that the interpreter's
+    flush at exit does not fail again (the Python documentation's way, in the note on SIGPIPE of
+    the ``signal`` module)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no file descriptor (captured in tests)
+        pass
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from ._atomic import atomic_file, check_output
+from ._atomic import BUNDLE, FILE, STORE, atomic_file, check_output, check_outputs
 from .btf import BTF, open_btf
 from .errors import BtfquiltError
 
@@ -53,6 +53,28 @@ class DemoOptions:
     frames: int = 48
     rd_crop: int = 64  # the whole default sample: 18 s of the run
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        """Every option checked before anything runs (nothing is written for a bad one)."""
+        from .sample import MATERIALS
+
+        if self.btf is None and self.material not in MATERIALS:
+            raise BtfquiltError(
+                f"unknown material {self.material!r}; choose one of: {', '.join(MATERIALS)}",
+                field="material",
+            )
+        for name, lo, hi in (
+            ("size", 8, 4096),
+            ("patch", 2, 4096),
+            ("output_size", 1, 65536),
+            ("render_size", 16, 16384),
+            ("frames", 1, 100000),
+            ("rd_crop", 1, 65536),
+            ("seed", 0, 2**32 - 1),
+        ):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+                raise BtfquiltError(f"expected an integer from {lo} to {hi}, got {v!r}", field=name)
 
 
 class _Stages:
@@ -117,7 +139,8 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
             f"({opts.output_size})",
             field="patch",
         )
-    out.mkdir(parents=True, exist_ok=True)
+    if os.path.lexists(out) and not out.is_dir():
+        raise BtfquiltError("is not a folder; expected the demo's output folder", path=out)
     names = {
         "btf": "sample.btf.zarr", "sheet": "contact-sheet.png", "paper": "paper.btfc",
         "balanced": "balanced.btfc", "qmap": "quilting-map.qmap.npz",
@@ -129,9 +152,14 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         "report": "report.html", "metrics": "metrics.json",
     }  # fmt: skip
     paths = {k: out / v for k, v in names.items()}
-    for k, p in paths.items():
-        if not (k == "btf" and opts.btf):
-            check_output(p, force)
+    written = {k: p for k, p in paths.items() if not (k == "btf" and opts.btf)}
+    check_outputs([opts.btf], {names[k]: p for k, p in written.items()})
+    if opts.btf:
+        open_btf(opts.btf)  # a missing or broken store fails before the folder is made
+    kinds = {"btf": STORE, "paper": BUNDLE, "balanced": BUNDLE}
+    out.mkdir(parents=True, exist_ok=True)
+    for k, p in written.items():
+        check_output(p, force, kinds.get(k, FILE))
     stage = _Stages()
     metrics: dict[str, Any] = {}
 

@@ -16,6 +16,7 @@ References
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -26,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import BtfquiltError
 
 __all__ = [
+    "MAX_DIRECTIONS",
     "DirectionSet",
     "direction_set",
     "from_theta_phi",
@@ -38,6 +40,11 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
+
+#: The most directions of a named set (``uniform-N``) or a table read from a file: far above
+#: any measured set (UBO2014 has 151), far below what exhausts memory; the stores' and the
+#: UBO2014 reader's limit too.
+MAX_DIRECTIONS = 1 << 16
 
 #: The rings of the measured direction sets: (theta in degrees, number of azimuths).
 UBO2003_RINGS = ((0, 1), (15, 6), (30, 12), (45, 18), (60, 20), (75, 24))
@@ -170,8 +177,17 @@ class DirectionSet:
     @classmethod
     def from_degrees(cls, name: str, theta_deg: ArrayLike, phi_deg: ArrayLike) -> DirectionSet:
         """Build a set from tables of theta and phi in degrees."""
+        for table in (theta_deg, phi_deg):
+            if isinstance(table, Sequence) and len(table) > MAX_DIRECTIONS:
+                raise BtfquiltError(
+                    f"{len(table)} directions; at most {MAX_DIRECTIONS} are read", field=name
+                )
         t = np.asarray(theta_deg, dtype=np.float64)
         p = np.asarray(phi_deg, dtype=np.float64)
+        if t.size > MAX_DIRECTIONS:
+            raise BtfquiltError(
+                f"{t.size} directions; at most {MAX_DIRECTIONS} are read", field=name
+            )
         if t.shape != p.shape or t.ndim != 1:
             raise BtfquiltError(
                 f"theta and phi tables must be 1-D and of one length, got {t.shape} and {p.shape}",
@@ -304,13 +320,22 @@ def uniform_hemisphere(n: int) -> DirectionSet:
 
 
 def direction_set(name: str) -> DirectionSet:
-    """A named set: ``ubo2003``, ``ubo2014`` or ``uniform-N``."""
+    """A named set: ``ubo2003``, ``ubo2014`` or ``uniform-N`` (N from 1 to
+    :data:`MAX_DIRECTIONS`)."""
     if name == "ubo2003":
         return ubo2003()
     if name == "ubo2014":
         return ubo2014()
-    if name.startswith("uniform-") and name[8:].isdigit():
-        return uniform_hemisphere(int(name[8:]))
+    m = re.fullmatch(r"uniform-([0-9]+)", name)
+    if m is not None:
+        digits = m[1].lstrip("0") or "0"
+        n = int(digits) if len(digits) <= len(str(MAX_DIRECTIONS)) else MAX_DIRECTIONS + 1
+        if not 1 <= n <= MAX_DIRECTIONS:
+            raise BtfquiltError(
+                f"{name!r}: expected uniform-N with N from 1 to {MAX_DIRECTIONS}",
+                field="directions",
+            )
+        return uniform_hemisphere(n)
     raise BtfquiltError(
         f"unknown direction set {name!r}; expected ubo2003, ubo2014 or uniform-N",
         field="directions",

@@ -21,8 +21,15 @@ def bundle(models, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def qmap_file(qmap, tmp_path_factory):
-    return qmap.save(tmp_path_factory.mktemp("q") / "beetle.qmap.npz")
+def qmap_file(qmap, bundle, tmp_path_factory):
+    """The patchwork map, named as made from the bundle's material (its sample hash), which
+    `render --qmap` checks."""
+    from btfquilt.compress import load_bundle
+    from btfquilt.synth.quilting_map import QuiltingMap, sample_hash
+
+    mine = {**qmap.meta, "sample_hash": sample_hash(np.asarray(load_bundle(bundle).coefficients))}
+    made = QuiltingMap(qmap.indices, qmap.patch_ids, mine)
+    return made.save(tmp_path_factory.mktemp("q") / "beetle.qmap.npz")
 
 
 def test_render_writes_the_image_and_a_turntable(bundle, qmap_file, tmp_path, capsys):

@@ -11,16 +11,20 @@ SHA-256; a failure is a :class:`~btfquilt.errors.BtfquiltError` naming the file 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import math
 import os
+import stat
+from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._atomic import atomic_dir, atomic_file
+from .._atomic import BUNDLE, atomic_dir, atomic_file, deferred_interrupt
 from ..directions import DirectionSet
 from ..errors import BtfquiltError
 from .codec import LUT_RESOLUTION
@@ -160,7 +164,7 @@ def save_bundle(
         text = json.dumps(man, indent=1, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise BtfquiltError(f"manifest is not JSON-serializable ({e})", path=path) from None
-    with atomic_dir(path, force) as tmp:
+    with atomic_dir(path, force, kind=BUNDLE) as tmp:
         for name, a in arrays.items():
             data = np.ascontiguousarray(a).tobytes()
             (tmp / f"{name}.bin").write_bytes(data)
@@ -206,11 +210,16 @@ def _read_array(path: Path, name: str, spec: Any, verify: bool) -> NDArray[Any]:
         raise BtfquiltError(f"expected positive integers, got {shape}", path=path,
                             field=where + ".shape")  # fmt: skip
     f = path / file
-    nbytes = int(np.prod(shape)) * np.dtype(DTYPES[dtype]).itemsize
-    if not f.is_file():
-        raise BtfquiltError("missing array file", path=f, field=where)
-    size = f.stat().st_size
-    if size != nbytes or spec.get("byte_length") != nbytes:
+    nbytes = math.prod(shape) * np.dtype(DTYPES[dtype]).itemsize
+    declared = spec.get("byte_length")
+    if declared != nbytes or isinstance(declared, bool):
+        raise BtfquiltError(
+            f"expected {nbytes} (shape {shape} of {dtype}), got {declared!r}"[:200],
+            path=path / "manifest.json",
+            field=where + ".byte_length",
+        )
+    size = _member_size(f, where)
+    if size != nbytes:
         raise BtfquiltError(
             f"expected {nbytes} bytes for shape {shape} of {dtype}, the file has {size} "
             "(truncated or corrupted)",
@@ -219,25 +228,73 @@ def _read_array(path: Path, name: str, spec: Any, verify: bool) -> NDArray[Any]:
         )
     if verify:
         h = hashlib.sha256()
-        with open(f, "rb") as fh:
+        with _open_member(f, where) as fh:
             for chunk in iter(lambda: fh.read(1 << 22), b""):
                 h.update(chunk)
+                if fh.tell() > nbytes:  # grew since it was checked
+                    raise BtfquiltError("the file changed while it was read", path=f, field=where)
         if h.hexdigest() != spec.get("sha256"):
             raise BtfquiltError("SHA-256 mismatch: the file is corrupted", path=f, field=where)
     return np.memmap(f, dtype=DTYPES[dtype], mode="r", shape=tuple(shape))
 
 
+def _member_size(f: Path, where: str | None = None) -> int:
+    """The size of the bundle member ``f``, refused unless it is a regular file inside the
+    bundle (a symbolic link, a FIFO, a device or a folder is never opened)."""
+    try:
+        st = f.lstat()
+    except FileNotFoundError:
+        raise BtfquiltError("missing file", path=f, field=where) from None
+    except OSError as e:
+        raise BtfquiltError(f"cannot read ({e.strerror or e})", path=f, field=where) from None
+    if stat.S_ISLNK(st.st_mode):
+        raise BtfquiltError("a symbolic link; a bundle's files are refused as links", path=f,
+                            field=where)  # fmt: skip
+    if not stat.S_ISREG(st.st_mode):
+        what = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise BtfquiltError(f"{what}; expected a file", path=f, field=where)
+    return st.st_size
+
+
+@contextlib.contextmanager
+def _open_member(f: Path, where: str | None = None) -> Iterator[BinaryIO]:
+    """The bundle member ``f`` opened for reading, after :func:`_member_size`'s checks; opened
+    without following a link or blocking on a FIFO, and checked again once open."""
+    _member_size(f, where)
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(f, flags)
+    except OSError as e:
+        raise BtfquiltError(f"cannot read ({e.strerror or e})", path=f, field=where) from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced since it was checked
+            raise BtfquiltError("not a regular file; expected a file", path=f, field=where)
+        os.set_blocking(fd, True)
+        fh = os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+    with fh:
+        yield fh
+
+
 def _manifest_of(path: Path) -> dict[str, Any]:
     """The bundle's manifest, checked to be one (its version is checked by the caller)."""
     mpath = path / "manifest.json"
-    if not mpath.is_file():
+    if not path.is_dir() or not os.path.lexists(mpath):
         raise BtfquiltError("not a material bundle (no manifest.json)", path=path)
-    if mpath.stat().st_size > MAX_MANIFEST_BYTES:
+    if _member_size(mpath) > MAX_MANIFEST_BYTES:
+        raise BtfquiltError("manifest larger than 16 MiB", path=mpath)
+    with _open_member(mpath) as fh:
+        data = fh.read(MAX_MANIFEST_BYTES + 1)
+    if len(data) > MAX_MANIFEST_BYTES:
         raise BtfquiltError("manifest larger than 16 MiB", path=mpath)
     try:
-        man = json.loads(mpath.read_text())
+        man = json.loads(data.decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as e:
         raise BtfquiltError(f"not valid JSON ({e})", path=mpath) from None
+    except RecursionError:
+        raise BtfquiltError("not valid JSON (nested too deep)", path=mpath) from None
     if not isinstance(man, dict) or man.get("format") != FORMAT:
         raise BtfquiltError(f"expected format {FORMAT!r}", path=mpath, field="format")
     return man
@@ -326,9 +383,13 @@ def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Compres
                             path=mpath, field="arrays.coefficients.dtype")  # fmt: skip
     offset = np.asarray(need("coefficient_offset", (layers, 4)), np.float32).reshape(-1)[:c]
     scale = np.asarray(need("coefficient_scale", (layers, 4)), np.float32).reshape(-1)[:c]
-    if not (np.all(np.isfinite(offset)) and np.all(np.isfinite(scale))):
-        raise BtfquiltError("non-finite values", path=mpath, field="arrays.coefficient_offset")
-    for name, a in (("view_factor", view_factor), ("mean", mean), ("components", components)):
+    for name, a in (
+        ("coefficient_offset", offset),
+        ("coefficient_scale", scale),
+        ("view_factor", view_factor),
+        ("mean", mean),
+        ("components", components),
+    ):
         if a is not None and not np.all(np.isfinite(a)):
             raise BtfquiltError("non-finite values", path=mpath, field=f"arrays.{name}")
     need("view_lut_index", (LUT_RESOLUTION, LUT_RESOLUTION, 4))
@@ -436,10 +497,11 @@ def attach_quilting_map(
         text = json.dumps(man, indent=1, allow_nan=False)
     except (TypeError, ValueError) as e:
         raise BtfquiltError(f"manifest is not JSON-serializable ({e})", path=path) from None
-    with atomic_file(file, force=True) as tmp:
-        tmp.write_bytes(data)
-    with atomic_file(path / "manifest.json", force=True) as tmp:
-        tmp.write_text(text)
+    with deferred_interrupt():  # Ctrl-C, SIGTERM: both or neither, the manifest names the map
+        with atomic_file(file, force=True) as tmp:
+            tmp.write_bytes(data)
+        with atomic_file(path / "manifest.json", force=True) as tmp:
+            tmp.write_text(text)
     return file
 
 

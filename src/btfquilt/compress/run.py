@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
+import socket
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
@@ -13,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._atomic import check_output
+from .._atomic import BUNDLE, check_output
 from ..btf import BTF, store_bytes
 from ..errors import BtfquiltError
 from .bundle import save_bundle
@@ -21,7 +23,26 @@ from .codec import compress, resolve
 from .config import CompressionConfig
 from .metrics import holdout_split, interpolation_errors, model_errors
 
-__all__ = ["compress_to_bundle", "compressor", "heldout_psnr"]
+__all__ = ["compress_to_bundle", "compressor", "heldout_psnr", "scheduler_address"]
+
+#: Seconds to reach a Dask scheduler (a TCP connection first, then Dask's handshake).
+CONNECT_TIMEOUT = 5.0
+_ADDRESS = re.compile(
+    r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})"
+)
+
+
+def scheduler_address(text: str) -> tuple[str, str, int]:
+    """``tcp://HOST:PORT`` (or ``tls://``, or ``HOST:PORT``) as (the address for Dask, host,
+    port); anything else is refused at once, before Dask is imported."""
+    m = _ADDRESS.fullmatch(text.strip())
+    if m is None or not 1 <= int(m["port"]) <= 65535:
+        raise BtfquiltError(
+            f"expected 'threads' or a Dask scheduler address tcp://HOST:PORT, got {text!r}"[:200],
+            field="--scheduler",
+        )
+    host, port = m["host"], int(m["port"])
+    return f"{m['scheme'] or 'tcp'}://{host}:{port}", host.strip("[]"), port
 
 
 @contextlib.contextmanager
@@ -43,10 +64,18 @@ def compressor(
     if scheduler in (None, "threads"):
         yield lambda btf, config, **kw: compress_tiled(btf, config, tile=tile, **kw)
         return
+    address, host, port = scheduler_address(scheduler)
+    try:  # a plain connection first: refused or unreachable in seconds, without Dask's retries
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+    except OSError as e:
+        raise BtfquiltError(
+            f"cannot reach the Dask scheduler at {scheduler!r} ({e.strerror or e})",
+            field="--scheduler",
+        ) from None
     from distributed import Client
 
     try:
-        client = Client(scheduler, timeout=30, set_as_default=False)
+        client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as e:
         raise BtfquiltError(
             f"cannot reach the Dask scheduler at {scheduler!r} ({e})", field="--scheduler"
@@ -83,7 +112,7 @@ def compress_to_bundle(
 
     ``scheduler`` and ``tile`` choose the path, see :func:`compressor`.
     """
-    check_output(out, force)
+    check_output(out, force, BUNDLE)
     with compressor(scheduler, tile) as run:
         return _compress_to_bundle(btf, config, out, run, holdout, force, progress)
 

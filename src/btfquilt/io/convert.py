@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import check_output
+from .._atomic import STORE, check_output
 from .._progress import progress_bar
 from ..btf import BTF, BTFWriter, open_btf
 from ..directions import DirectionSet, direction_set
@@ -82,7 +82,7 @@ def import_btf(
     src, out = Path(source), Path(output)
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise BtfquiltError("the output would replace the source", path=out)
-    check_output(out, force)  # fail before decoding anything
+    check_output(out, force, STORE)  # fail before decoding anything
     btf = open_source(src, format)
     if crop is not None:
         btf = crop_btf(btf, crop)

@@ -82,6 +82,8 @@ def _records(text: str, where: str, is_json: bool) -> list[tuple[int, dict[str, 
             doc = json.loads(text)
         except json.JSONDecodeError as e:
             raise BtfquiltError(f"not valid JSON ({e})", path=where) from None
+        except RecursionError:
+            raise BtfquiltError("JSON nested too deep", path=where) from None
         items = doc.get("images") if isinstance(doc, dict) else doc
         if not isinstance(items, list) or not all(isinstance(r, dict) for r in items):
             raise BtfquiltError(

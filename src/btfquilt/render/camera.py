@@ -35,11 +35,20 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 
+#: The largest coordinate or colour value of a camera or a light, and the largest intensity:
+#: far inside float32 (the shaders' type), so that distances squared and products stay finite.
+MAX_COORDINATE = 1e6
+MAX_INTENSITY = 1e12
+
 
 def _vec3(value: ArrayLike, field: str, what: str) -> Vec3:
     a = np.asarray(value, dtype=np.float64)
     if a.shape != (3,) or not np.isfinite(a).all():
         raise BtfquiltError(f"{what}: got {value!r}, expected 3 finite numbers", field=field)
+    if np.abs(a).max() > MAX_COORDINATE:
+        raise BtfquiltError(
+            f"{what}: got {value!r}, expected numbers within +-{MAX_COORDINATE:g}", field=field
+        )
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
@@ -290,8 +299,10 @@ class PointLight:
             raise BtfquiltError(f"color {color}: expected values >= 0", field="light")
         object.__setattr__(self, "color", color)
         intensity = float(self.intensity)
-        if not (intensity >= 0.0 and math.isfinite(intensity)):
-            raise BtfquiltError(f"intensity {intensity!r}: expected >= 0", field="light")
+        if not (0.0 <= intensity <= MAX_INTENSITY):  # NaN fails too
+            raise BtfquiltError(
+                f"intensity {intensity!r}: expected 0 to {MAX_INTENSITY:g}", field="light"
+            )
         object.__setattr__(self, "intensity", intensity)
 
     @property

@@ -195,6 +195,10 @@ class Renderer:
         _set(p, "u_light_color", col)
         _set(p, "u_light_count", len(lights))
         scale = np.broadcast_to(np.asarray(uv_scale, dtype=np.float64), (2,))
+        if not (np.all(scale > 0) and np.all(scale <= 1e6)):  # NaN fails too
+            raise BtfquiltError(f"expected > 0 and <= 1e6, got {uv_scale!r}", field="uv_scale")
+        if not 0 < exposure <= 1e12:
+            raise BtfquiltError(f"expected > 0 and <= 1e12, got {exposure!r}", field="exposure")
         _set(p, "u_uv_scale", (float(scale[0]), float(scale[1])))
         _set(p, "u_exposure", float(exposure))
         _set(p, "u_tonemap", TONEMAPS[tonemap])

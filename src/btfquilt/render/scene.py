@@ -22,6 +22,7 @@ from .mesh import Mesh
 from .renderer import Renderer
 
 __all__ = [
+    "check_map_sample",
     "default_camera",
     "default_lights",
     "load_material",
@@ -36,21 +37,43 @@ def load_material(
     qmap: str | os.PathLike[str] | QuiltingMap | None = None,
     components: int | None = REALTIME_COMPONENTS,
     dense: str | os.PathLike[str] | None = None,
+    *,
+    any_sample: bool = False,
 ) -> RenderMaterial:
     """The bundle's material with ``qmap`` (a ``.qmap.npz`` path or a map), else the map stored
     in the bundle, else the identity map (the raw sample, tiled); the first ``components``
     texel components (None: all). With ``dense`` (the bundle's sample, a ``.btf.zarr``): that
-    sample itself, uncompressed, on the same map (:meth:`RenderMaterial.dense`)."""
+    sample itself, uncompressed, on the same map (:meth:`RenderMaterial.dense`).
+
+    A ``qmap`` must have been made from this bundle's material (its ``sample_hash``, as the
+    bundle's own map is checked), unless ``any_sample``; it must index a sample of the
+    bundle's size in any case."""
     from ..compress import bundle as bundle_io
 
     model = bundle_io.load_bundle(bundle)
     if qmap is None and hasattr(bundle_io, "load_quilting_map"):
-        qmap = bundle_io.load_quilting_map(bundle)
-    if qmap is not None and not isinstance(qmap, QuiltingMap):
-        qmap = QuiltingMap.load(qmap)
+        qmap = bundle_io.load_quilting_map(bundle, model=model)
+    elif qmap is not None:
+        where = qmap.meta.get("source") if isinstance(qmap, QuiltingMap) else qmap
+        qmap = qmap if isinstance(qmap, QuiltingMap) else QuiltingMap.load(qmap)
+        if not any_sample:
+            check_map_sample(qmap, model, bundle, where)
     if dense is not None:
         return RenderMaterial.dense(open_dense(dense, model), qmap)
     return RenderMaterial.build(model, qmap, components=components)
+
+
+def check_map_sample(
+    qmap: QuiltingMap, model: CompressedBTF, bundle: str | os.PathLike[str], where: Any = None
+) -> None:
+    """Refuse ``qmap`` (read from ``where``) unless it was made from ``model``, the material of
+    ``bundle``: its ``sample_hash``, as ``synthesize --into-bundle`` checks it."""
+    qmap.check_sample(
+        np.asarray(model.coefficients),
+        f"the material of {bundle}",
+        path=where,
+        hint="use --any-sample to use it anyway",
+    )
 
 
 def open_dense(store: str | os.PathLike[str], model: CompressedBTF) -> BTF:

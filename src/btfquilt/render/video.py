@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_file, check_output
+from .._atomic import FILE, atomic_file, check_output
 from .._progress import progress_bar
 from ..errors import BtfquiltError
 
@@ -95,7 +95,7 @@ def write_video(
         raise BtfquiltError(f"got {fps!r}, expected frames per second > 0", path=path, field="fps")
     if not (isinstance(crf, int) and 0 <= crf <= 51):
         raise BtfquiltError(f"got {crf!r}, expected an integer in [0, 51]", path=path, field="crf")
-    check_output(path, force)  # before any frame is made
+    check_output(path, force, FILE)  # before any frame is made
     items = iter(progress_bar(frames, total=total, desc=path.name, unit="frame", enabled=progress))
     first = next(items, None)
     if first is None:

@@ -112,6 +112,8 @@ def btf_features(
         )
     if channels < 1:
         raise BtfquiltError(f"expected at least 1 channel, got {channels}", field="channels")
+    if not 0 <= max_theta_deg <= 90:  # NaN fails too
+        raise BtfquiltError(f"expected 0 to 90 degrees, got {max_theta_deg}", field="max_theta_deg")
     theta = np.degrees(model.views.theta)
     views = [int(i) for i in np.flatnonzero(theta <= max_theta_deg + 1e-9)]
     if not views:

@@ -238,7 +238,7 @@ def _validate(
         raise BtfquiltError(f"expected p >= 0, got {p}", field="p")
     if rule not in RULES:
         raise BtfquiltError(f"expected one of {RULES}, got {rule!r}", field="rule")
-    if tolerance < 0:
+    if not (0 <= tolerance and np.isfinite(tolerance)):  # NaN fails too
         raise BtfquiltError(f"expected tolerance >= 0, got {tolerance}", field="tolerance")
 
 

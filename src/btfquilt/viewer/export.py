@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .._atomic import atomic_dir, check_output
+from .._atomic import VIEWER, atomic_dir, check_output, check_outputs
 from .site import load_inputs, write_site
 
 __all__ = ["export_html"]
@@ -20,20 +20,24 @@ def export_html(
     mesh: str | os.PathLike[str] | None = None,
     force: bool = False,
     dense: str | os.PathLike[str] | None = None,
+    any_sample: bool = False,
 ) -> dict[str, Any]:
     """Write the page, its modules, the shaders and the render package into the folder ``out``.
 
     Atomic: the folder appears complete or not at all; an existing one is replaced only with
-    ``force``. See :func:`.site.load_inputs` for ``qmap``, ``mesh`` and ``dense``.
+    ``force``, and only when it is an export (index.html and package/material.json of the
+    render package's format); never an input, inside one or holding one. See
+    :func:`.site.load_inputs` for ``qmap``, ``mesh``, ``dense`` and ``any_sample``.
 
     Returns
     -------
     dict
         A summary: the folder, its files and bytes, the material and its Quilting Map.
     """
-    out = check_output(out, force)
-    inputs = load_inputs(bundle, qmap, mesh, dense)
-    with atomic_dir(out, force) as tmp:
+    check_outputs([bundle, qmap, mesh, dense], {"--html": out})
+    out = check_output(out, force, VIEWER)
+    inputs = load_inputs(bundle, qmap, mesh, dense, any_sample=any_sample)
+    with atomic_dir(out, force, kind=VIEWER) as tmp:
         doc = write_site(tmp, inputs)
     files = [p for p in Path(out).rglob("*") if p.is_file()]
     return {

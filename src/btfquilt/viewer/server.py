@@ -5,15 +5,25 @@ It serves the page (``/`` is ``index.html``), ``/app/...`` (the page's modules),
 package built at start). A request is refused (404, the same answer for every refusal) unless it
 names a plain file inside one of these folders with a known type: no directory listing, no
 ``..`` or dot segments (also percent-encoded), no symbolic links, no backslashes or NUL bytes.
-``Host`` must name the loopback address (no DNS rebinding). Responses carry ``nosniff`` and a
-content security policy of 'self'.
+``Host`` must name the loopback address (no DNS rebinding). Every response, errors included,
+carries ``nosniff``, a content security policy of 'self' and the rest of :data:`SECURITY_HEADERS`.
+
+Hostile clients are bounded: at most ``max_threads`` connections are handled at once (the rest
+wait in a listen backlog of 256); a request's line and headers must arrive within ``timeout``
+seconds of the connection (a stalled or dripped request is closed unanswered); an answer whose
+client stops reading for ``timeout`` seconds is dropped; HTTP/0.9 (no version, no headers) is
+refused.
 """
 
 from __future__ import annotations
 
 import html
+import io
 import shutil
+import socket
+import sys
 import threading
+import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -23,7 +33,7 @@ from urllib.parse import unquote, urlsplit
 from ..errors import BtfquiltError
 from .site import SHADERS, STATIC
 
-__all__ = ["CONTENT_TYPES", "LOOPBACK", "ViewerServer", "error_page"]
+__all__ = ["CONTENT_TYPES", "LOOPBACK", "SECURITY_HEADERS", "ViewerServer", "error_page"]
 
 LOOPBACK = "127.0.0.1"
 CONTENT_TYPES = {
@@ -61,16 +71,115 @@ def error_page(title: str, message: str) -> bytes:
 
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
+    request_queue_size = 256  # a burst of connections waits to be accepted instead of failing
     roots: dict[str, Path]
     index: Path
     error: str | None
     host_names: set[str]
 
+    def __init__(self, address: tuple[str, int], timeout: float, max_threads: int) -> None:
+        self.idle_timeout = timeout
+        self.slots = threading.Semaphore(max_threads)
+        self.stopping = False
+        super().__init__(address, _Handler)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        # No free handler: stop accepting, so that further connections wait in the backlog.
+        while not self.slots.acquire(timeout=0.2):
+            if self.stopping:
+                self.shutdown_request(request)
+                return
+        try:
+            super().process_request(request, client_address)
+        except Exception:  # no thread started (none to be had); on Ctrl-C the server stops
+            self.slots.release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.slots.release()
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        if isinstance(sys.exc_info()[1], OSError):  # a client gone or reset: no traceback
+            return
+        super().handle_error(request, client_address)
+
+    def shutdown(self) -> None:
+        self.stopping = True
+        super().shutdown()
+
+
+class _Reader(io.RawIOBase):
+    """A connection's reads, each given only what is left of the time for the request: a
+    stalled request, or one dripped a byte at a time, ends in TimeoutError."""
+
+    def __init__(self, sock: socket.socket, timeout: float) -> None:
+        super().__init__()
+        self.sock = sock
+        self.timeout = timeout
+        self.deadline = time.monotonic() + timeout
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, b: Any) -> int:
+        left = self.deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("the request was not read in time")
+        self.sock.settimeout(left)
+        try:
+            return self.sock.recv_into(b)
+        finally:
+            self.sock.settimeout(self.timeout)  # for writes: the idle time-out
+
 
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
+    raw_requestline: bytes
     server_version = "btfquilt-viewer"
     sys_version = ""
+    # A request line with no valid version is answered with a status line and headers (the
+    # stdlib's default, HTTP/0.9, sends a bare body); HTTP/0.9 itself is refused.
+    default_request_version = "HTTP/1.0"
+
+    def setup(self) -> None:
+        super().setup()
+        self.connection.settimeout(self.server.idle_timeout)
+        self.rfile.close()  # the socket stays open; it is read through _Reader instead
+        self._reader = _Reader(self.connection, self.server.idle_timeout)
+        self.rfile = io.BufferedReader(self._reader)
+
+    def handle_one_request(self) -> None:
+        # Each request (a kept-alive connection's next one too) has the time-out from now.
+        self._reader.deadline = time.monotonic() + self.server.idle_timeout
+        super().handle_one_request()
+
+    def parse_request(self) -> bool:
+        words = str(self.raw_requestline, "iso-8859-1").rstrip("\r\n").split()
+        if len(words) == 2:  # HTTP/0.9: no Host to check, and an answer with no headers
+            self.close_connection = True
+            self.command, self.request_version = "", self.default_request_version
+            self.requestline = " ".join(words)
+            self._refuse(HTTPStatus.HTTP_VERSION_NOT_SUPPORTED, False, "HTTP/0.9 is not served")
+            return False
+        return super().parse_request()
+
+    def send_response(self, code: int, message: str | None = None) -> None:
+        # The status's own phrase (the stdlib puts request text in some errors' reason), and
+        # the security headers on every answer, errors included.
+        super().send_response(code)
+        for k, v in SECURITY_HEADERS.items():
+            self.send_header(k, v)
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
+        """The stdlib's refusals (400 bad syntax, 414, 431, 501, 505) as this server's error
+        page, which repeats nothing of the request (the stdlib's messages quote it)."""
+        self.close_connection = True
+        # Some come before the method is known (505, 414): a HEAD is told by its request line.
+        line = getattr(self, "raw_requestline", b"")
+        self._refuse(code, self.command == "HEAD" or line.split(b" ", 1)[0] == b"HEAD")
 
     def log_message(self, format: str, *args: Any) -> None:  # quiet
         pass
@@ -79,8 +188,6 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
-        for k, v in SECURITY_HEADERS.items():
-            self.send_header(k, v)
         self.end_headers()
         if not head:
             self.wfile.write(body)
@@ -138,11 +245,9 @@ class _Handler(BaseHTTPRequestHandler):
                 self.send_response(HTTPStatus.OK)
                 self.send_header("Content-Type", CONTENT_TYPES[f.suffix])
                 self.send_header("Content-Length", str(size))
-                for k, v in SECURITY_HEADERS.items():
-                    self.send_header(k, v)
                 self.end_headers()
-                if not head:
-                    shutil.copyfileobj(fh, self.wfile, 1 << 20)
+                if not head:  # chunks small enough to be sent within the idle time-out
+                    shutil.copyfileobj(fh, self.wfile, 1 << 18)
         except (BrokenPipeError, ConnectionResetError):
             pass
 
@@ -166,6 +271,11 @@ class ViewerServer:
         Serve a page saying this instead of the viewer (``/`` answers 500 with the message).
     host : str
         Only the loopback address is accepted.
+    timeout : float
+        Seconds a request's line and headers may take to arrive (a stalled or dripped one is
+        closed unanswered), and that a client may stop reading an answer.
+    max_threads : int
+        Connections handled at once; more wait in the listen backlog.
 
     Raises
     ------
@@ -180,6 +290,8 @@ class ViewerServer:
         port: int = 0,
         error: str | None = None,
         host: str = LOOPBACK,
+        timeout: float = 5.0,
+        max_threads: int = 32,
     ) -> None:
         if host not in (LOOPBACK, "localhost"):
             raise BtfquiltError(f"serves the loopback address only, got {host!r}", field="host")
@@ -187,8 +299,12 @@ class ViewerServer:
             raise BtfquiltError(f"expected 0 to 65535, got {port}", field="port")
         if package is None and error is None:
             raise BtfquiltError("expected a render package or an error to show", field="package")
+        if not 0 < timeout <= 3600:
+            raise BtfquiltError(f"expected 0 to 3600 seconds, got {timeout}", field="timeout")
+        if not 1 <= max_threads <= 1024:
+            raise BtfquiltError(f"expected 1 to 1024, got {max_threads}", field="max_threads")
         try:
-            self.httpd = _Server((LOOPBACK, port), _Handler)
+            self.httpd = _Server((LOOPBACK, port), timeout, max_threads)
         except OSError as e:
             raise BtfquiltError(f"cannot listen on {LOOPBACK}:{port} ({e})", field="port") from e
         roots = {"app": STATIC / "app", "shaders": SHADERS}

@@ -24,7 +24,7 @@ from ..errors import BtfquiltError
 from ..render import glsl
 from ..render.material import REALTIME_COMPONENTS, RenderMaterial
 from ..render.mesh import BUILTIN_MESHES, Mesh, builtin, get_mesh
-from ..render.scene import open_dense, recorded_dense
+from ..render.scene import check_map_sample, open_dense, recorded_dense
 from ..synth.quilting_map import QuiltingMap
 from .package import write_package
 
@@ -79,14 +79,17 @@ def load_inputs(
     qmap: str | os.PathLike[str] | None = None,
     mesh: str | os.PathLike[str] | None = None,
     dense: str | os.PathLike[str] | None = None,
+    *,
+    any_sample: bool = False,
 ) -> Inputs:
     """Open the bundle, the Quilting Map, the meshes and the dense sample, validating them.
 
-    The Quilting Map: ``qmap`` when given, else the bundle's own (when the bundle format holds
-    one), else the identity map (the raw sample). ``mesh``: a built-in name or a mesh file,
-    shown first (default 'plane'); the built-ins are always offered. The dense sample (for the
-    page's toggle): ``dense`` when given, else the store the bundle records as its input
-    (``provenance.input``) where it exists, matches and fits, else none.
+    The Quilting Map: ``qmap`` when given (made from this bundle's material, its
+    ``sample_hash`` checked, unless ``any_sample``), else the bundle's own (when the bundle
+    format holds one), else the identity map (the raw sample). ``mesh``: a built-in name or a
+    mesh file, shown first (default 'plane'); the built-ins are always offered. The dense
+    sample (for the page's toggle): ``dense`` when given, else the store the bundle records as
+    its input (``provenance.input``) where it exists, matches and fits, else none.
 
     Raises
     ------
@@ -104,6 +107,8 @@ def load_inputs(
     qm: QuiltingMap | None = None
     if qmap is not None:
         qm, source = QuiltingMap.load(qmap), "file"
+        if not any_sample:
+            check_map_sample(qm, model, path, qmap)
     else:
         qm = _bundle_qmap(path)
         if qm is not None:
