@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench setup setup-system clean
+.PHONY: demo test golden lint bench setup setup-system clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,12 +44,29 @@ lint: setup
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy
+	$(BIN)/lint-imports
 
+# The whole suite, on every core (pytest-xdist; see addopts in pyproject.toml).
 test: lint
 	$(BIN)/python -m pytest -q
 
+# Write the golden images of tests/render anew; review the PNGs, then commit them.
+golden: setup
+	BTFQUILT_UPDATE_GOLDEN=1 $(BIN)/python -m pytest -q -n 0 tests/render -k golden
+
+# Each benchmark prints its figures, then one JSON line; the JSON lines of its captured output
+# (out/bench/logs) become benchmarks/RESULTS.md, one table per benchmark.
+BENCH_LOGS := out/bench/logs
+
+bench: SHELL := /bin/bash
+bench: .SHELLFLAGS := -o pipefail -c
 bench: setup
-	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@mkdir -p $(BENCH_LOGS) && rm -f $(BENCH_LOGS)/bench_*.log
+	@for b in benchmarks/bench_*.py; do \
+	  echo "== $$b"; \
+	  $(BIN)/python -u $$b | tee $(BENCH_LOGS)/$$(basename $$b .py).log || exit 1; \
+	done
+	@$(BIN)/python benchmarks/results.py $(BENCH_LOGS)/bench_*.log
 
 clean:
 	rm -rf $(VENV) out build *.egg-info src/*.egg-info

@@ -61,7 +61,7 @@ def child(
     btf = _open(store, crop)
     cfg = preset(name)
     if mode == "heldout":  # the preset's stages at another ratio: its held-out PSNR alone
-        from btfquilt.compress.codec import payload_bytes, resolve
+        from btfquilt.compress.config import payload_bytes, resolve
         from btfquilt.compress.run import heldout_psnr
 
         cfg = cfg.with_(target_ratio=budget)

@@ -30,6 +30,7 @@ from PIL import Image
 
 from btfquilt.compress import compress, load_bundle, preset, save_bundle
 from btfquilt.directions import ubo2003
+from btfquilt.quilting_map import QuiltingMap
 from btfquilt.render.camera import Camera, PointLight
 from btfquilt.render.context import create_context, gl_info
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
@@ -37,8 +38,7 @@ from btfquilt.render.mesh import plane, torus_knot
 from btfquilt.render.renderer import Renderer
 from btfquilt.render.scene import default_camera, default_lights
 from btfquilt.sample import sample_material
-from btfquilt.synth.material import synthesize
-from btfquilt.synth.quilting_map import QuiltingMap
+from btfquilt.synth.btf_synthesis import synthesize
 
 
 def demo_materials(cache: Path) -> dict[str, RenderMaterial]:

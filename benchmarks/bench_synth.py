@@ -34,9 +34,10 @@ from btfquilt.compress import CompressedBTF, compress, preset
 from btfquilt.directions import ubo2003
 from btfquilt.sample import MATERIALS, make_material, sample_material
 from btfquilt.synth import PatchSearch, quilt
+from btfquilt.synth.btf_synthesis import MATCH_CHANNELS, btf_seam_ratio, synthesize
 from btfquilt.synth.features import metric_features
-from btfquilt.synth.material import MATCH_CHANNELS, btf_seam_ratio, synthesize
-from btfquilt.synth.quilt import default_threads, random_tiling
+from btfquilt.synth.quilt import random_tiling
+from btfquilt.synth.wavefront import default_threads
 
 
 def median_time(fn: Callable[[], Any], repeat: int) -> float:
@@ -122,13 +123,16 @@ def main() -> None:
                     "material": name,
                     "overlap": qm.meta["overlap"],
                     "seconds": round(seconds, 4),
-                    "seam_ratio": round(btf_seam_ratio(m, qm), 3),
-                    "seam_ratio_paper_method": round(btf_seam_ratio(m, old), 3),
-                    "seam_ratio_random": round(btf_seam_ratio(m, rnd), 3),
+                    "seam_ratio": round(btf_seam_ratio(m, qm, samples=None), 3),
+                    "seam_ratio_paper_method": round(btf_seam_ratio(m, old, samples=None), 3),
+                    "seam_ratio_random": round(btf_seam_ratio(m, rnd, samples=None), 3),
                 }
             )
         result["seam_ratios"] = rows
-        print("seam ratio, 64 -> 256, patch 32, seed 0 (target <= 1.5 with the defaults):")
+        print(
+            "seam ratio over all samples, 64 -> 256, patch 32, seed 0 (target <= 1.5 with the "
+            "defaults):"
+        )
         print("  material  overlap  time s  defaults  paper's method  random tiling")
         for r in rows:
             print(

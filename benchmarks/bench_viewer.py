@@ -5,24 +5,34 @@ Targets on the 2-core build machine (no GPU: Chromium's WebGL2 on ANGLE over Mes
   Quilting Map): at most 2 s;
 - frames per second at 1280x720, reported (median of repeated frames, each synchronized by a
   1-pixel ``readPixels`` inside the timed region), beside the headless desktop renderer's time
-  for the same frame.
+  for the same frame;
+- ``btfquilt view``'s time from start to its printed URL, the dense sample given: at most 2 s
+  (median of 3 fresh processes);
+- ``export --single-file``'s page against the bundle's bytes on disk: at most 1.5 times.
 
 The material is sampled, compressed and synthesized once, in a temporary folder; the viewer's
 own server serves it; Chromium is Debian's (``--chromium``). Prints a table, then one JSON line.
 
     python benchmarks/bench_viewer.py [--frames 20] [--loads 3] [--gl angle|swiftshader]
+                                      [--share-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+import urllib.request
 from pathlib import Path
 from typing import Any
 
+from btfquilt.btf import store_bytes
 from btfquilt.compress import compress, preset, save_bundle
 from btfquilt.directions import ubo2003
 from btfquilt.render.camera import Camera, PointLight
@@ -30,7 +40,8 @@ from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin
 from btfquilt.render.renderer import Renderer
 from btfquilt.sample import sample_material
-from btfquilt.synth.material import synthesize
+from btfquilt.synth.btf_synthesis import synthesize
+from btfquilt.viewer.export import export_single_file
 from btfquilt.viewer.server import ViewerServer
 from btfquilt.viewer.site import load_inputs, write_package_of
 
@@ -60,6 +71,58 @@ def demo_material(tmp: Path, size: int) -> tuple[Path, Path]:
     return bundle, qm.save(tmp / "beetle.qmap.npz")
 
 
+def view_times(bundle: Path, qmap: Path, dense: Path, runs: int = 3) -> list[tuple[float, float]]:
+    """Seconds from starting ``btfquilt view`` (a fresh process) to its URL line, and to the
+    page's first file (answered once the package is written), each run."""
+    cmd = [sys.executable, "-m", "btfquilt", "view", str(bundle), "--qmap", str(qmap),
+           "--dense", str(dense), "--no-browser"]  # fmt: skip
+    env = {**os.environ, "DISPLAY": "", "WAYLAND_DISPLAY": ""}
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, env=env)
+        try:
+            line = proc.stdout.readline() if proc.stdout else ""
+            url = time.perf_counter() - t
+            if "http://127.0.0.1:" not in line:
+                raise RuntimeError(f"btfquilt view printed {line!r}")
+            address = line[line.index("http://") :].split()[0]
+            with urllib.request.urlopen(address + "package/material.json", timeout=60) as r:
+                r.read()
+            times.append((url, time.perf_counter() - t))
+        finally:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=60)
+            if proc.stdout:
+                proc.stdout.close()
+    return times
+
+
+def share(tmp: Path, bundle: Path, qmap: Path, dense: Path) -> dict[str, Any]:
+    """``view``'s time to its URL and the single-file page's size, printed and returned."""
+    runs = view_times(bundle, qmap, dense)
+    times = [u for u, _ in runs]
+    page = export_single_file(tmp / "beetle.html", bundle, qmap=qmap)
+    out = {
+        "view_time_to_url_s": round(statistics.median(times), 3),
+        "view_time_to_url_runs_s": [round(t, 3) for t in times],
+        "view_time_to_package_s": round(statistics.median(p for _, p in runs), 3),
+        "single_file_bytes": page["bytes"],
+        "bundle_bytes": store_bytes(bundle),
+    }
+    out["single_file_per_bundle_byte"] = round(out["single_file_bytes"] / out["bundle_bytes"], 3)
+    print(
+        f"btfquilt view, start to URL: {out['view_time_to_url_s']:.2f} s (median of "
+        f"{len(times)} fresh processes: {', '.join(f'{t:.2f}' for t in times)}; target <= 2 s); "
+        f"to the package written: {out['view_time_to_package_s']:.2f} s (the dense sample "
+        "waits for the page's toggle)"
+    )
+    print(f"export --single-file: {out['single_file_bytes'] / 2**10:.1f} KiB for a bundle of "
+          f"{out['bundle_bytes'] / 2**10:.1f} KiB: {out['single_file_per_bundle_byte']:.2f} "
+          "times (target <= 1.5)")  # fmt: skip
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=20, help="timed frames per scene")
@@ -68,6 +131,8 @@ def main() -> None:
     p.add_argument("--gl", choices=sorted(GL), default="angle")
     p.add_argument("--chromium", default="/usr/bin/chromium")
     p.add_argument("--keep", help="make the demo material in this folder once, reuse it later")
+    p.add_argument("--share-only", action="store_true",
+                   help="only view's time to its URL and the single-file page's size")  # fmt: skip
     a = p.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -80,6 +145,10 @@ def main() -> None:
         bundle, qmap = demo_material(keep, a.size)
         print(f"demo material ({a.size}x{a.size} beetle, balanced, 256x256 map): "
               f"{time.perf_counter() - t:.1f} s to make")  # fmt: skip
+        result.update(share(tmp, bundle, qmap, keep / "beetle.btf.zarr"))
+        if a.share_only:
+            print(json.dumps(result))
+            return
         t = time.perf_counter()
         inputs = load_inputs(bundle, qmap)
         (tmp / "package").mkdir()

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 import zarr
-from tolerances import TOL
+from tolerances import assert_close
 from zarr.storage import LocalStore
 
 from btfquilt.btf import BTF, LIGHT_CHUNK, BTFWriter, open_btf, store_bytes
@@ -31,10 +31,10 @@ def test_round_trip(tmp_path, rng, dtype):
     assert back.views == btf.views and back.lights == btf.lights
     assert back.provenance == {"made": "by the test"}
     assert str(back.data.dtype) == dtype
-    np.testing.assert_allclose(back.load().data, btf.data, **TOL[dtype])
-    np.testing.assert_allclose(back.view(2), btf.data[2], **TOL[dtype])
-    np.testing.assert_allclose(back.light(3), btf.data[:, 3], **TOL[dtype])
-    np.testing.assert_allclose(back.tile(4, 9, 2, 7), btf.data[:, :, 4:9, 2:7], **TOL[dtype])
+    assert_close(back.load().data, btf.data, dtype)
+    assert_close(back.view(2), btf.data[2], dtype)
+    assert_close(back.light(3), btf.data[:, 3], dtype)
+    assert_close(back.tile(4, 9, 2, 7), btf.data[:, :, 4:9, 2:7], dtype)
     assert back.read(1, 2).dtype == np.float32
     assert store_bytes(path) > 0
 
@@ -66,7 +66,7 @@ def test_partial_reads_touch_only_their_chunks(tmp_path, rng, select, fraction):
     arr = zarr.open_group(store=CountingStore(str(tmp_path / "b.btf.zarr")), mode="r")["data"]
     total = store_bytes(tmp_path / "b.btf.zarr" / "data" / "c")
     CountingStore.bytes_read = 0
-    np.testing.assert_allclose(select(arr), select(data), **TOL["float16"])
+    assert_close(select(arr), select(data), "float16")
     # The chunks asked for, plus the shard indexes (a few hundred bytes each).
     assert 0 < CountingStore.bytes_read < fraction * total * 1.05 + nv * 1024
 

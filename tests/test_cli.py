@@ -1,10 +1,16 @@
+import dataclasses
+import importlib.util
 import json
+import re
+import shlex
 import subprocess
 import sys
+from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
-from interrupt import interruptible
+from interrupt import OnTerminal, bar_count, interruptible
 from PIL import Image
 
 from btfquilt.btf import open_btf
@@ -83,8 +89,7 @@ def test_info_reports_shape_directions_and_range(store, capsys):
     assert info["shape"] == {"views": 81, "lights": 81, "rows": 16, "cols": 16, "channels": 3}
     assert info["views"]["theta_rings_deg"] == [0, 15, 30, 45, 60, 75]
     data = open_btf(store).load().data
-    assert info["min"] == pytest.approx(float(data.min()))
-    assert info["max"] == pytest.approx(float(data.max()))
+    assert info["min"] == float(data.min()) and info["max"] == float(data.max())
     assert info["bytes_on_disk"] > 0 and info["dtype"] == "float16"
     code, text, _ = run(capsys, "info", store)
     assert code == 0 and "views: 81" in text
@@ -146,6 +151,96 @@ def test_entry_point_runs_as_a_module():
     assert r.stdout.startswith("btfquilt ")
 
 
+def test_help_loads_no_heavy_library():
+    code = (
+        "import sys\n"
+        "from btfquilt.cli import main\n"
+        "try:\n"
+        "    main(['synthesize', '--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'zarr', 'numba', 'moderngl', "
+        "'numpy', 'scipy'}), file=sys.stderr)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stderr.strip() == "[]"
+
+
+def help_text(capsys, command):
+    """The help of ``btfquilt COMMAND``, its lines joined."""
+    with pytest.raises(SystemExit) as e:
+        main([command, "--help"])
+    assert e.value.code == 0
+    return " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("command", ["synthesize", "quilt-image"])
+def test_quilting_options_are_the_librarys(capsys, command):
+    from btfquilt.cli import parser
+    from btfquilt.synth.options import OVERLAP_FRACTIONS, QuiltOptions
+    from btfquilt.synth.quilt import TRIAL_SEAM_RATIO
+
+    a = parser().parse_args([command, "in", "-o", "out"])
+    defaults = QuiltOptions()
+    for f in dataclasses.fields(QuiltOptions):
+        if hasattr(a, f.name) and f.name != "overlap":
+            assert getattr(a, f.name) == getattr(defaults, f.name), f.name
+    assert a.overlap is None and a.cut_jump == defaults.cut_jump
+    fractions = ", ".join(str(Fraction(x).limit_denominator(16)) for x in OVERLAP_FRACTIONS)
+    text = help_text(capsys, command)
+    assert f"the narrowest of {fractions} of the patch" in text
+    assert f"within a seam ratio of {TRIAL_SEAM_RATIO:g}" in text
+
+
+def test_render_components_default_is_the_renderers():
+    from btfquilt.cli import parser
+    from btfquilt.render.material import REALTIME_COMPONENTS
+
+    assert parser().parse_args(["render", "m.btfc", "-o", "x.png"]).components == (
+        REALTIME_COMPONENTS
+    )
+
+
+def test_cut_jump_is_checked(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["synthesize", "m.btfc", "-o", "m.qmap.npz", "--cut-jump", "-1"])
+    assert e.value.code == 2
+    assert "--cut-jump: expected an integer >= 0, got '-1'" in capsys.readouterr().err
+
+
+def bench_synth(monkeypatch):
+    path = Path(__file__).parents[1] / "benchmarks" / "bench_synth.py"
+    monkeypatch.syspath_prepend(str(path.parent))
+    spec = importlib.util.spec_from_file_location("bench_synth", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_paper_method_of_the_help_is_the_benchmarks(store, tmp_path, capsys, monkeypatch):
+    from btfquilt.compress import load_bundle
+    from btfquilt.quilting_map import QuiltingMap
+    from btfquilt.synth.btf_synthesis import synthesize
+
+    documented = re.search(r"best; (--.*?) is the paper's method", help_text(capsys, "synthesize"))
+    assert documented is not None
+    bundle, out = tmp_path / "m.btfc", tmp_path / "paper.qmap.npz"
+    assert (
+        main(["compress", str(store), "-o", str(bundle), "--preset", "paper", "--no-holdout"]) == 0
+    )
+    argv = ["synthesize", str(bundle), "-o", str(out), "--size", "40", "--patch", "12"]
+    assert main([*argv, *shlex.split(documented.group(1))]) == 0
+    cli_map = QuiltingMap.load(out)
+    paper = bench_synth(monkeypatch).PAPER
+    bench_map, _ = synthesize(load_bundle(bundle), (40, 40), 12, seed=0, progress=False, **paper)
+    np.testing.assert_array_equal(cli_map.indices, bench_map.indices)
+    np.testing.assert_array_equal(cli_map.patch_ids, bench_map.patch_ids)
+    for key in ("overlap", "rule", "cut_cost", "cut_jump", "p", "seed"):
+        assert cli_map.meta[key] == bench_map.meta[key], key
+    assert cli_map.meta["features"]["kind"] == paper["features"]
+
+
 # A Ctrl-C that lands in a ctypes callback (as in llvmlite's, while numba compiles) is printed
 # and dropped there: then the loop went on, or an error followed (numba's cache, RuntimeError).
 _SWALLOWED_CTRL_C = """
@@ -176,11 +271,9 @@ def test_ctrl_c_dropped_in_a_callback_still_stops(tmp_path, after):
     script.write_text(_SWALLOWED_CTRL_C)
 
     def run(mode: str) -> tuple[str, str]:
-        p = interruptible(
-            [sys.executable, str(script), mode, after],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
-        out, err = p.communicate(timeout=60)
+        cmd = [sys.executable, str(script), mode, after]
+        with interruptible(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as p:
+            out, err = p.communicate(timeout=60)
         return out.strip(), err
 
     out, err = run("plain")  # the premise: the interrupt is lost
@@ -191,23 +284,24 @@ def test_ctrl_c_dropped_in_a_callback_still_stops(tmp_path, after):
     assert out == "interrupted", err
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.4, 1.5])
-def test_ctrl_c_stops_cleanly_and_leaves_nothing(tmp_path, delay):
+@pytest.mark.parametrize("when", ["store", "first-view", "views-written"])
+def test_ctrl_c_stops_cleanly_and_leaves_nothing(tmp_path, when):
+    """Ctrl-C as the store appears, while the first view is sampled, once views are written."""
     import signal
     import time
 
     out = tmp_path / "big.btf.zarr"
-    p = interruptible(
-        [sys.executable, "-m", "btfquilt", "sample", "--size", "128", "-o", str(out)],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any(tmp_path.iterdir()):
-        time.sleep(0.01)  # wait until the store is being written
-    time.sleep(delay)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
+    cmd = [sys.executable, "-m", "btfquilt", "sample", "--size", "64", "-o", str(out)]
+    with OnTerminal(cmd) as p:
+        if when == "store":
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not any(tmp_path.iterdir()):
+                assert p.proc.poll() is None, p.output
+                time.sleep(0.01)
+        else:
+            p.wait_for(*bar_count("sample", 0 if when == "first-view" else 1))
+        p.send_signal(signal.SIGINT)
+        code, err = p.finish()
+    assert code == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import html
 import json
+import time
 
 import pytest
 
@@ -10,19 +12,27 @@ from btfquilt.cli import main
 from btfquilt.demo import DemoOptions, run_demo
 from btfquilt.errors import BtfquiltError
 
+pytestmark = pytest.mark.slow
+
 SMALL = DemoOptions(size=16, patch=8, output_size=64, render_size=128, frames=4, rd_crop=16)
 
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
+    """The demo's folder, its result, and the seconds the whole run took."""
     out = tmp_path_factory.mktemp("demo")
-    return out, run_demo(out, SMALL)
+    t0 = time.perf_counter()
+    result = run_demo(out, SMALL)
+    return out, result, time.perf_counter() - t0
 
 
 def test_every_stage_runs_and_reports_what_it_made(demo):
-    out, result = demo
+    out, result, wall = demo
     names = [r["stage"] for r in result["stages"]]
-    assert len(names) == 9 and all(r["seconds"] >= 0 for r in result["stages"])
+    assert len(set(names)) == 9
+    # What each stage took (rounded to 0.01 s) adds up to most of the run, never more.
+    seconds = [r["seconds"] for r in result["stages"]]
+    assert min(seconds) >= 0 and 0.5 * wall < sum(seconds) <= wall + 0.01 * len(seconds)
     m = result["metrics"]
     assert m["compression_paper"]["ratio"] > 1 and m["compression_balanced"]["ratio"] > 10
     assert 0 < m["synthesis"]["seam_ratio"] < m["synthesis"]["seam_ratio_random"]
@@ -32,7 +42,7 @@ def test_every_stage_runs_and_reports_what_it_made(demo):
 
 
 def test_the_report_shows_every_figure_in_a_browser_without_network(demo, browser):
-    out, _ = demo
+    out, _, _ = demo
     page = browser.new_page()
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
@@ -49,7 +59,7 @@ def test_the_report_shows_every_figure_in_a_browser_without_network(demo, browse
 
 
 def test_outputs_are_not_overwritten_without_force(demo):
-    out, _ = demo
+    out, _, _ = demo
     with pytest.raises(BtfquiltError, match="exists"):
         run_demo(out, SMALL)
 
@@ -57,3 +67,20 @@ def test_outputs_are_not_overwritten_without_force(demo):
 def test_a_patch_larger_than_the_sample_is_refused(tmp_path, capsys):
     assert main(["demo", "-o", str(tmp_path), "--size", "16", "--patch", "32"]) == 2
     assert "patch" in capsys.readouterr().err
+
+
+def test_the_report_s_ratios_and_stage_times_agree_with_the_commands_own(demo):
+    from btfquilt.compress.config import RATIO_DEFINITION
+    from btfquilt.viewer.site import load_inputs
+
+    out, result, _ = demo
+    m, report = result["metrics"], (out / "report.html").read_text()
+    ratio = m["compression_balanced"]["ratio"]
+    assert load_inputs(out / "balanced.btfc", dense=False).info["ratio"] == ratio
+    (point,) = [p for p in m["rate_distortion"] if p["method"] == "preset balanced"]
+    assert point["ratio"] == ratio  # the sweep's crop is the whole sample here
+    assert f"<td>{ratio:.2f}:1</td>" in report and html.escape(RATIO_DEFINITION) in report
+    for row in result["stages"]:
+        assert sum(row["parts"].values()) <= row["seconds"] + 0.01 * (len(row["parts"]) + 1)
+    (synth,) = [r for r in result["stages"] if r["stage"].startswith("synthesize")]
+    assert set(synth["parts"]) >= {"features", "quilt"}

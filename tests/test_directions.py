@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt.directions import (
     DirectionSet,
@@ -67,17 +67,17 @@ def test_theta_phi_round_trip(rng):
     theta = rng.uniform(0, np.pi / 2, 200)
     phi = rng.uniform(0, 2 * np.pi, 200)
     v = from_theta_phi(theta, phi)
-    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1, **TOL["float64"])
+    assert_close(np.linalg.norm(v, axis=1), 1, "float64")
     t2, p2 = to_theta_phi(v)
-    np.testing.assert_allclose(t2, theta, **TOL["directions"])
-    np.testing.assert_allclose(p2, phi, **TOL["directions"])
+    assert_close(t2, theta, "directions")
+    assert_close(p2, phi, "directions")
 
 
 def test_convention_axes():
     # theta from +z, phi from +x towards +y.
-    np.testing.assert_allclose(from_theta_phi(np.pi / 2, 0), [1, 0, 0], atol=1e-15)
-    np.testing.assert_allclose(from_theta_phi(np.pi / 2, np.pi / 2), [0, 1, 0], atol=1e-15)
-    np.testing.assert_allclose(from_theta_phi(0, 1.0), [0, 0, 1], atol=1e-15)
+    assert_close(from_theta_phi(np.pi / 2, 0), [1, 0, 0], "one_rounding")
+    assert_close(from_theta_phi(np.pi / 2, np.pi / 2), [0, 1, 0], "one_rounding")
+    assert_close(from_theta_phi(0, 1.0), [0, 0, 1], "one_rounding")
     assert to_theta_phi([0, 0, 1])[1] == 0.0
 
 
@@ -85,13 +85,13 @@ def test_square_parameterization_round_trip_and_equal_area(rng):
     d = uniform_hemisphere(3000).vectors
     uv = hemisphere_to_square(d)
     assert uv.min() >= 0 and uv.max() <= 1
-    np.testing.assert_allclose(square_to_hemisphere(uv), d, atol=1e-12)
+    assert_close(square_to_hemisphere(uv), d, "geometry")
     g = rng.random((500, 2))
-    np.testing.assert_allclose(hemisphere_to_square(square_to_hemisphere(g)), g, atol=1e-12)
+    assert_close(hemisphere_to_square(square_to_hemisphere(g)), g, "geometry")
     # Equal area: equal-area directions fill the four quadrants of the square evenly.
     counts = np.histogram2d(uv[:, 0], uv[:, 1], bins=2, range=[[0, 1], [0, 1]])[0]
-    np.testing.assert_allclose(counts / len(d), 0.25, atol=0.01)
-    np.testing.assert_allclose(hemisphere_to_square([[0, 0, 1]]), [[0.5, 0.5]], atol=1e-15)
+    assert_close(counts / len(d), 0.25, "quadrant_share")
+    assert_close(hemisphere_to_square([[0, 0, 1]]), [[0.5, 0.5]], "one_rounding")
 
 
 def test_nearest_matches_brute_force(rng):
@@ -110,18 +110,18 @@ def test_enclosing_is_exact_at_samples_and_barycentric_between(make, margin_deg,
     idx, w = d.enclosing(d.vectors)
     best = w.argmax(axis=1)
     np.testing.assert_array_equal(idx[np.arange(len(d)), best], np.arange(len(d)))
-    np.testing.assert_allclose(w.max(axis=1), 1.0, atol=1e-9)
+    assert_close(w.max(axis=1), 1.0, "directions")
 
     q = uniform_hemisphere(2000).vectors
     idx, w = d.enclosing(q)
     assert idx.shape == w.shape == (2000, 3)
     assert w.min() >= 0
-    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    assert_close(w.sum(axis=1), 1.0, "geometry")
     # Inside the sampled cap, the weighted vertices point along the query.
     p = np.einsum("mk,mkj->mj", w, d.vectors[idx])
     p /= np.linalg.norm(p, axis=1, keepdims=True)
     inside = q[:, 2] > np.cos(d.theta.max() - np.radians(margin_deg))
-    np.testing.assert_allclose(p[inside], q[inside], atol=1e-9)
+    assert_close(p[inside], q[inside], "directions")
     # The directions used are near the query (within the largest face).
     cos = np.sum(q[:, None, :] * d.vectors[idx], axis=2)
     assert np.all(cos[w > 0] > np.cos(np.radians(face_deg)))
@@ -134,14 +134,14 @@ def test_enclosing_below_the_lowest_ring_clamps_to_it():
     for row_i, row_w in zip(idx, w, strict=True):
         used = row_i[row_w > 1e-12]
         assert len(used) >= 1
-        np.testing.assert_allclose(np.degrees(d.theta[used]), 75.0)
+        assert_close(np.degrees(d.theta[used]), 75.0, "float64")
     assert np.all(idx < len(d))
 
 
 def test_enclosing_table_shape_and_centre():
     idx, w = ubo2003().enclosing_table(16)
     assert idx.shape == w.shape == (16, 16, 3)
-    np.testing.assert_allclose(w.sum(axis=-1), 1.0, atol=1e-12)
+    assert_close(w.sum(axis=-1), 1.0, "geometry")
 
 
 def test_direction_set_by_name():

@@ -110,16 +110,17 @@ def run_isolated(cases: list[list[str]], cwd: Path) -> list[tuple[int, str]]:
 
 
 @pytest.fixture(scope="module")
-def kit(tmp_path_factory):
+def kit(pebbles16_paper, tmp_path_factory):
     """A tiny store, two bundles of it (one per light order: two materials of one size), a map
     of the first, and a small image: ``kit / NAME``."""
-    from btfquilt.synth.image import save_png
+    import shutil
+
+    from btfquilt._png import save_png
 
     d = tmp_path_factory.mktemp("hostile")
+    for name in ("S.btf.zarr", "v.btfc"):
+        shutil.copytree(pebbles16_paper / name, d / name)
     cases = [
-        ["sample", "--material", "pebbles", "--size", "16", "--directions", "uniform-24",
-         "--supersample", "1", "-o", d / "S.btf.zarr"],
-        ["compress", d / "S.btf.zarr", "-o", d / "v.btfc", "--preset", "paper", "--no-holdout"],
         ["compress", d / "S.btf.zarr", "-o", d / "other.btfc", "--preset", "paper",
          "--light-order", "3", "--no-holdout"],
         ["synthesize", d / "v.btfc", "--size", "32", "--patch", "8", "-o", d / "m.qmap.npz"],
@@ -604,13 +605,13 @@ def _enospc(*args, **kwargs):
 
 
 def test_a_full_disk_is_one_line_and_leaves_nothing(kit, tmp_path, capsys, monkeypatch):
-    import btfquilt.synth.image as image
+    from PIL import Image
 
-    def save_png(img, path):  # half a file, then the disk is full
+    def save(img, path, *args, **kwargs):  # half a file, then the disk is full
         Path(path).write_bytes(b"\x89PNG half")
         _enospc()
 
-    monkeypatch.setattr(image, "save_png", save_png)
+    monkeypatch.setattr(Image.Image, "save", save)
     out = tmp_path / "q.png"
     argv = ["quilt-image", kit / "img.png", "-o", out, "--size", "40", "--patch", "8"]
     line = refused(argv, capsys, str(out), "No space left on device")

@@ -10,12 +10,12 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from interrupt import OnTerminal, bar_count
 from PIL import Image
 
 from btfquilt import _atomic
@@ -51,11 +51,10 @@ def tree(root: Path) -> dict[str, bytes | str | None]:
 
 
 @pytest.fixture(scope="module")
-def made(tmp_path_factory):
+def made(pebbles8_store, tmp_path_factory):
     """A tiny store, its bundle and a small image, made once; tests work on copies."""
     d = tmp_path_factory.mktemp("outputs")
-    store, bundle, image = d / "S.btf.zarr", d / "v.btfc", d / "in.png"
-    assert main([*SAMPLE, "-o", str(store)]) == 0
+    store, bundle, image = pebbles8_store, d / "v.btfc", d / "in.png"
     assert main(["compress", str(store), "-o", str(bundle), *COMPRESS]) == 0
     rgb = np.random.default_rng(0).integers(0, 256, (12, 12, 3), dtype=np.uint8)
     Image.fromarray(rgb).save(image)
@@ -184,7 +183,6 @@ ABOUT_INPUT_CASES = {
     "synthesize-into-bundle-preview-in": lambda i: (
         "synthesize",
         i.bundle,
-        "--into-bundle",
         "--preview",
         i.bundle / "p.png",
         *QUILT,
@@ -248,7 +246,6 @@ def test_an_output_through_a_link_to_an_input_is_refused(ins, capsys):
         lambda i, o: ["quilt-image", i.image, "-o", o, "--seams", o, *QUILT],
         lambda i, o: ["quilt-image", i.image, "-o", o, "--map", o, *QUILT],
         lambda i, o: ["synthesize", i.bundle, "-o", o, "--preview", o, *QUILT],
-        lambda i, o: ["synthesize", i.bundle, "-o", o, *QUILT],  # its default preview: o too
         lambda i, o: ["render", i.bundle, "-o", o, "--turntable", o],
         lambda i, o: ["evaluate-compression", i.store, "-o", o, "--side-by-side", o],
     ],
@@ -256,7 +253,6 @@ def test_an_output_through_a_link_to_an_input_is_refused(ins, capsys):
         "quilt-seams",
         "quilt-map",
         "synthesize-preview",
-        "synthesize-default-preview",
         "render-turntable",
         "evaluate-side-by-side",
     ],
@@ -283,7 +279,11 @@ def test_an_interrupt_while_a_map_goes_into_a_bundle_leaves_it_whole(ins, capsys
             signal.raise_signal(signal.SIGINT)
 
     monkeypatch.setattr(bundle_io, "atomic_file", interrupted_after_the_map)
-    code, err = cli(capsys, "synthesize", ins.bundle, "--into-bundle", *QUILT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # xdist ignores it
+    try:
+        code, err = cli(capsys, "synthesize", ins.bundle, *QUILT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert code == 130 and "interrupted" in err, err
     qm = bundle_io.load_quilting_map(ins.bundle)  # the manifest names this map, its hash too
     assert qm is not None and qm.size == (16, 16)
@@ -314,26 +314,17 @@ def test_a_symlink_output_is_not_replaced(ins, capsys):
 # -- SIGTERM and SIGHUP ------------------------------------------------------------------------
 
 
-def _default_stop_signals() -> None:
-    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(s, signal.SIG_DFL)
-
-
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["TERM", "HUP"])
 def test_sigterm_and_sighup_clean_up_like_ctrl_c(tmp_path, signum):
     out = tmp_path / "big.btf.zarr"
     cmd = [sys.executable, "-m", "btfquilt", "sample", "--size", "64", "--supersample", "1",
            "-o", str(out)]  # fmt: skip
-    p = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, preexec_fn=_default_stop_signals)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not any(tmp_path.iterdir()) and p.poll() is None:
-        time.sleep(0.01)  # wait until the store is being written
-    time.sleep(0.3)
-    assert p.poll() is None, "the run ended before the signal"
-    assert [q.name.endswith(".tmp") for q in tmp_path.iterdir()] == [True]
-    p.send_signal(signum)
-    _, err = p.communicate(timeout=60)
-    assert p.returncode == 128 + signum, err
+    with OnTerminal(cmd) as p:
+        p.wait_for(*bar_count("sample", 1))  # the store is being written
+        assert [q.name.endswith(".tmp") for q in tmp_path.iterdir()] == [True]
+        p.send_signal(signum)
+        code, err = p.finish()
+    assert code == 128 + signum, err
     assert "interrupted" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
 

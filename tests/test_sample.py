@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from tolerances import HEMISPHERE_QUADRATURE, TOL
+from tolerances import HEMISPHERE_QUADRATURE, assert_close
 
 from btfquilt.directions import DirectionSet, from_theta_phi, ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
@@ -40,7 +40,7 @@ def test_flat_surface_is_reciprocal(film):
     cos = dirs.vectors[:, 2]
     # value = f_r(v, l) cos(theta_l), so f_r = value / cos(theta_l) must be symmetric.
     fr = btf.data[:, :, 0, 0, :] / cos[None, :, None]
-    np.testing.assert_allclose(fr, fr.transpose(1, 0, 2), **TOL["float32"])
+    assert_close(fr, fr.transpose(1, 0, 2), "float32")
 
 
 @pytest.mark.parametrize(
@@ -129,9 +129,7 @@ def test_oblique_view_shows_parallax_and_masking():
 def test_thin_film_physics():
     lam = np.array([450.0, 550.0, 650.0])
     # No film: the bare substrate's Fresnel reflectance at normal incidence.
-    np.testing.assert_allclose(
-        film_reflectance(0.0, 1.0, lam, 1.56, 2.4), (1.4 / 3.4) ** 2, **TOL["float64"]
-    )
+    assert_close(film_reflectance(0.0, 1.0, lam, 1.56, 2.4), (1.4 / 3.4) ** 2, "float64")
     # A quarter-wave film of index sqrt(n_substrate) cancels the reflection at its wavelength.
     n2 = 1.9
     r = film_reflectance(550.0 / (4 * np.sqrt(n2)), 1.0, 550.0, np.sqrt(n2), n2)

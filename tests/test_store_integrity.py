@@ -32,18 +32,10 @@ SHARD = f"data/c/{VIEW}/0/0/0/0"
 META = "data/zarr.json"
 
 
-@pytest.fixture(scope="module")
-def sample(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("integrity") / "S.btf.zarr"
-    argv = ["sample", "--material", "pebbles", "--size", "8", "--directions", "uniform-24"]
-    assert main([*argv, "--supersample", "1", "-o", str(path)]) == 0
-    return path
-
-
 @pytest.fixture
-def store(sample, tmp_path) -> Path:
-    """A copy of the sample for one test to damage."""
-    return Path(shutil.copytree(sample, tmp_path / "S.btf.zarr"))
+def store(pebbles8_store, tmp_path) -> Path:
+    """A copy of the sample (24 views) for one test to damage."""
+    return Path(shutil.copytree(pebbles8_store, tmp_path / "S.btf.zarr"))
 
 
 def run(capsys, *args):
@@ -202,7 +194,7 @@ def test_a_fifo_is_refused_without_hanging(store, tmp_path, member):
     out.mkdir()
     for argv in _commands(store, out):
         r = subprocess.run(
-            [sys.executable, "-m", "btfquilt.cli", *argv],
+            [sys.executable, "-m", "btfquilt", *argv],
             capture_output=True,
             text=True,
             timeout=60,
@@ -279,13 +271,13 @@ def _old_store(sample: Path, path: Path, zero_view: int | None = None) -> Path:
     return path
 
 
-def test_an_older_store_still_opens_verifies_and_compresses(capsys, sample, tmp_path):
-    old = _old_store(sample, tmp_path / "old.btf.zarr", zero_view=3)
+def test_an_older_store_still_opens_verifies_and_compresses(capsys, pebbles8_store, tmp_path):
+    old = _old_store(pebbles8_store, tmp_path / "old.btf.zarr", zero_view=3)
     assert not (old / "data/c/3/0/0/0/0").exists()  # as older versions wrote it
     btf = open_btf(old)
     assert not has_checksums(btf)
     np.testing.assert_array_equal(btf.view(3), 0)
-    np.testing.assert_array_equal(btf.view(4), open_btf(sample).view(4))
+    np.testing.assert_array_equal(btf.view(4), open_btf(pebbles8_store).view(4))
     result = verify_btf(btf, progress=False)
     assert (result["shards"], result["absent_shards"], result["checksums"]) == (23, 1, False)
     assert "without checksums" in result["verdict"]
@@ -293,7 +285,7 @@ def test_an_older_store_still_opens_verifies_and_compresses(capsys, sample, tmp_
     assert model.size == btf.size
     # The command, on an older store without an all-zero view (whose PSNR of inf the report
     # cannot hold).
-    old = _old_store(sample, tmp_path / "old2.btf.zarr")
+    old = _old_store(pebbles8_store, tmp_path / "old2.btf.zarr")
     out = tmp_path / "out"
     out.mkdir()
     for argv in _commands(old, out):
@@ -302,8 +294,8 @@ def test_an_older_store_still_opens_verifies_and_compresses(capsys, sample, tmp_
     assert (out / "m.btfc").exists()
 
 
-def test_an_older_store_still_refuses_a_shard_that_is_not_a_file(capsys, sample, tmp_path):
-    old = _old_store(sample, tmp_path / "old.btf.zarr", zero_view=3)
+def test_an_older_store_still_refuses_a_shard_that_is_not_a_file(capsys, pebbles8_store, tmp_path):
+    old = _old_store(pebbles8_store, tmp_path / "old.btf.zarr", zero_view=3)
     shard = old / SHARD
     _dev_zero(shard)
     code, _, err = run(capsys, "info", "--verify", old)

@@ -9,22 +9,24 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from PIL import Image
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt.cli import main
 from btfquilt.errors import BtfquiltError
+from btfquilt.quilting_map import QuiltingMap
 from btfquilt.sample import make_material
-from btfquilt.synth import PatchSearch, QuiltingMap, cut_mask, quilt, vertical_cut
+from btfquilt.synth import PatchSearch, cut_mask, quilt, vertical_cut
+from btfquilt.synth._kernels import shortlist
 from btfquilt.synth.cut import seam_choice, seam_costs, seam_cut_mask
-from btfquilt.synth.metrics import seam_ratio
+from btfquilt.synth.options import overlap_choices
 from btfquilt.synth.quilt import (
     TRIAL_PATCHES,
     TRIAL_SEAM_RATIO,
     _grid,
-    _shortlist,
-    overlap_choices,
     random_tiling,
+    seam_ratio_against_random,
 )
+from btfquilt.synth.seam_visibility import seam_ratio
 from btfquilt.synth.search import _pieces
 
 
@@ -68,7 +70,7 @@ def test_fast_search_equals_brute_force_for_any_mask(rng):
         template = rng.random((patch, patch, c))
         fast = PatchSearch(sample, patch, wrap=bool(wrap)).costs(template, mask)
         slow = brute_force(sample, template, mask, patch, bool(wrap))
-        np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * max(slow.max(), 1e-6))
+        assert_close(fast, slow, "fft_search", scale=max(slow.max(), 1e-6))
 
 
 def test_shared_plans_serve_smaller_pieces_exactly(rng, monkeypatch):
@@ -90,12 +92,12 @@ def test_shared_plans_serve_smaller_pieces_exactly(rng, monkeypatch):
         for _ in range(2):  # the energy term computed, then kept
             fast = search.costs(template, mask)
             slow = brute_force(sample, template, mask, patch, False)
-            np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * slow.max())
+            assert_close(fast, slow, "fft_search", scale=slow.max())
 
 
 def test_shortlist_is_the_cheapest_in_order(rng):
     costs = rng.integers(0, 40, 500).astype(np.float64)  # many ties: the lower index first
-    best, corners = _shortlist(costs, 16, 25)
+    best, corners = shortlist(costs, 16, 25)
     expected = np.argsort(costs, kind="stable")[:16]
     assert best.tolist() == expected.tolist()
     assert corners.tolist() == np.stack(np.divmod(expected, 25), axis=-1).tolist()
@@ -128,14 +130,15 @@ def test_fast_search_equals_brute_force(rng, wrap, shape):
     template = rng.random((patch, patch, 5))
     fast = PatchSearch(sample, patch, wrap=wrap).costs(template, mask)
     slow = brute_force(sample, template, mask, patch, wrap)
-    # Single-precision FFTs: within 1e-5 of the largest cost, and the same best position.
-    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-5 * slow.max())
+    # Single-precision FFTs, relative to the largest cost; and the same best position.
+    assert_close(fast, slow, "fft_search", scale=slow.max())
     assert np.argmin(fast) == np.argmin(slow)
     # A template cut from the sample is found where it was cut, at cost zero.
     exact = sample[5:13, 4:12].astype(np.float64)
     costs = PatchSearch(sample, patch, wrap=wrap).costs(exact, mask)
     assert np.unravel_index(np.argmin(costs), costs.shape) == (5, 4)
-    assert costs.min() < 1e-5
+    # Zero as the difference of terms of the template's masked energy, and within their round-off.
+    assert_close(costs.min(), 0.0, "fft_search", scale=float(np.sum(exact[mask] ** 2)))
 
 
 def test_vertical_cut_is_the_cheapest_connected_path(rng):
@@ -146,9 +149,7 @@ def test_vertical_cut_is_the_cheapest_connected_path(rng):
         (p for p in itertools.product(range(3), repeat=5) if np.all(np.abs(np.diff(p)) <= 1)),
         key=lambda p: err[np.arange(5), list(p)].sum(),
     )
-    np.testing.assert_allclose(
-        err[np.arange(5), path].sum(), err[np.arange(5), best].sum(), **TOL["float64"]
-    )
+    assert_close(err[np.arange(5), path].sum(), err[np.arange(5), best].sum(), "float64")
 
 
 def composite_seam_cost(old, ok, new, mask):
@@ -189,7 +190,7 @@ def test_seam_cut_is_the_cheapest_boundary_by_its_pairs(rng, side, jump):
             ok[ph + 1 - width :, 1:-1] = True
         mask = seam_cut_mask(old, ok, new, jump=jump, **{side: width})
         cost = seam_costs(old, ok, new, np.array([[0, 0]]), jump=jump, **{side: width})[0]
-        assert composite_seam_cost(old, ok, new, mask) == pytest.approx(cost, abs=1e-4)
+        assert_close(composite_seam_cost(old, ok, new, mask), cost, "seam_cost")
         best = np.inf
         for bs in itertools.product(range(width + 1), repeat=n):
             if jump and np.any(np.abs(np.diff(bs)) > jump):
@@ -199,7 +200,7 @@ def test_seam_cut_is_the_cheapest_boundary_by_its_pairs(rng, side, jump):
                 side, strip.T[::-1]
             )
             best = min(best, composite_seam_cost(old, ok, new, shaped))
-        assert cost == pytest.approx(best, abs=1e-4)
+        assert_close(cost, best, "seam_cost")
 
 
 def test_bounded_seam_costs_keep_the_cheapest(rng):
@@ -306,6 +307,20 @@ def test_quilting_beats_random_tiling_and_the_cut_helps(texture):
     assert with_cut < 0.5 * random
 
 
+def test_seam_ratio_against_random_tiling_of_the_same_grid(texture):
+    qm = quilt(texture, (96, 96), 24, 6, seed=3, progress=False)
+    baseline = random_tiling((64, 64), (96, 96), 24, 6, seed=3)
+    assert seam_ratio_against_random(qm, texture) == (
+        seam_ratio(qm, texture),
+        seam_ratio(baseline, texture),
+    )
+    blocks = [texture[..., :2], texture[..., 2:]]
+    assert seam_ratio_against_random(qm, iter(blocks)) == (  # one pass over the blocks
+        seam_ratio(qm, blocks),
+        seam_ratio(baseline, blocks),
+    )
+
+
 def wrap_ratio(qm, values):
     """Seam ratio of the pairs across the output's wrap only."""
     a, b = qm.seam_pairs()
@@ -382,7 +397,7 @@ def test_overlap_trial_is_the_first_rows_of_the_map():
     cols = -(-(200 - qm.meta["overlap"]) // step)
     rows = max(2, -(-TRIAL_PATCHES // cols))
     top = QuiltingMap(qm.indices[: rows * step], qm.patch_ids[: rows * step], qm.meta)
-    assert seam_ratio(top, large) == pytest.approx(trials[-1]["seam_ratio"], abs=1e-4)
+    assert_close(seam_ratio(top, large), trials[-1]["seam_ratio"], "rounded_4")
     # Placed again with the overlap given: the same map.
     again = quilt(large, (200, 200), 24, qm.meta["overlap"], seed=1)
     assert again.indices.tobytes() == qm.indices.tobytes()
@@ -412,9 +427,11 @@ def test_seam_rule_with_one_candidate_places_the_best_match(texture):
 
 def test_paper_rule_accepts_within_p_and_falls_back_to_the_best(texture):
     strict = quilt(texture, (64, 64), 32, 6, rule="paper", p=0.0, seed=0)  # perfect ones: the best
-    assert strict.meta["rule"] == "paper"
+    best = quilt(texture, (64, 64), 32, 6, rule="efros-freeman", tolerance=0.0, seed=0)
+    assert strict.indices.tobytes() == best.indices.tobytes()
     loose = quilt(texture, (64, 64), 32, 6, rule="paper", p=10.0, seed=0)  # all acceptable
     assert strict.indices.tobytes() != loose.indices.tobytes()
+    assert seam_ratio(loose, texture) > seam_ratio(strict, texture)  # any patch: worse seams
 
 
 def test_apply_gathers_images_and_btfs(texture, rng):
@@ -521,28 +538,24 @@ def test_quilt_image_cli(tmp_path, capsys):
 
 
 def test_ctrl_c_stops_quilting_on_every_thread(tmp_path):
+    import math
     import signal
-    import subprocess
     import sys
-    import time
 
-    from interrupt import interruptible
+    from interrupt import OnTerminal, bar_count
 
     m = make_material("weave", 128, seed=0)
     Image.fromarray((m.albedo * 255).astype(np.uint8)).save(tmp_path / "in.png")
     out = tmp_path / "out.png"
     cmd = [sys.executable, "-m", "btfquilt", "quilt-image", str(tmp_path / "in.png")]
-    cmd += ["-o", str(out), "--overlap", "10"]
-    # The same command, small, first: its kernels compiled and cached, so that the Ctrl-C lands
-    # in the quilting's threads (one in numba's compiler: test_cli's dropped-in-a-callback).
-    subprocess.run([*cmd, "--size", "64"], check=True, capture_output=True)
-    out.unlink()
-    p = interruptible([*cmd, "--size", "8000"], stderr=subprocess.PIPE, text=True)
-    # Well into the quilting (minutes in all), on its threads: past loading the cached kernels,
-    # which took more than 4 s once under the suite's load (the Ctrl-C was lost in numba).
-    time.sleep(8.0)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=30)
-    assert p.returncode == 130, err
+    cmd += ["-o", str(out), "--overlap", "10", "--size", "3000"]  # many seconds of quilting
+    with OnTerminal(cmd) as p:
+        # Once the first row of patches and the start of the next are placed: on the quilting's
+        # threads, past loading (or compiling) every kernel they use; a Ctrl-C in numba's
+        # compiler is test_cli's dropped-in-a-callback.
+        p.wait_for(*bar_count("quilt", lambda total: math.isqrt(total) + 2), timeout=120)
+        p.send_signal(signal.SIGINT)
+        code, err = p.finish(timeout=30)
+    assert code == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert sorted(x.name for x in tmp_path.iterdir()) == ["in.png"]

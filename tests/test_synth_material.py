@@ -5,20 +5,19 @@ import json
 
 import numpy as np
 import pytest
-from tolerances import HEMISPHERE_QUADRATURE
+from tolerances import HEMISPHERE_QUADRATURE, TOL, assert_close
 
 from btfquilt.cli import main
 from btfquilt.compress import compress, load_bundle, preset, save_bundle
 from btfquilt.compress.basis import BASES, Basis
-from btfquilt.compress.bundle import attach_quilting_map, load_quilting_map
+from btfquilt.compress.bundle import attach_quilting_map, load_quilting_map, open_bundle
 from btfquilt.directions import ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
+from btfquilt.quilting_map import QuiltingMap, sample_hash
 from btfquilt.sample import sample_material
-from btfquilt.synth import QuiltingMap
+from btfquilt.synth.btf_synthesis import btf_seam_ratio, preview, synthesize
 from btfquilt.synth.features import _low_pass, btf_features, metric_features
-from btfquilt.synth.material import btf_seam_ratio, preview, synthesize
 from btfquilt.synth.quilt import random_tiling
-from btfquilt.synth.quilting_map import sample_hash
 
 
 @pytest.fixture(scope="module")
@@ -46,12 +45,12 @@ def test_low_pass_is_the_l2_projection_on_the_hemisphere(name, rng):
     x = rng.normal(size=basis.count)
     fit = np.linalg.lstsq(y[:, :k], y @ x, rcond=None)[0]
     residual = np.concatenate([-fit, np.zeros(basis.count - k)]) + x
-    assert np.linalg.norm(low @ residual) < 0.02 * np.linalg.norm(low @ x)
+    assert np.linalg.norm(low @ residual) < TOL["low_pass"]["atol"] * np.linalg.norm(low @ x)
 
 
 def test_low_pass_of_hemispherical_harmonics_is_their_first_coefficients():
     basis = Basis("hsh", 3)
-    np.testing.assert_allclose(_low_pass(basis, 4), np.eye(4, basis.count), atol=0.02)
+    assert_close(_low_pass(basis, 4), np.eye(4, basis.count), "low_pass")
 
 
 def test_features_weigh_the_top_view_most(model):
@@ -69,8 +68,8 @@ def test_synthesized_map_identifies_its_material_and_beats_random(model):
     qm, report = synthesize(model, (96, 96), patch=16, overlap=4, seed=1)
     assert qm.meta["sample_hash"] == sample_hash(np.asarray(model.coefficients))
     assert report["features"]["channels"] == 16 and report["seconds"] > 0
-    quilted = btf_seam_ratio(model, qm, step=4)
-    random = btf_seam_ratio(model, random_tiling((32, 32), (96, 96), 16, 4, seed=1), step=4)
+    quilted = btf_seam_ratio(model, qm)
+    random = btf_seam_ratio(model, random_tiling((32, 32), (96, 96), 16, 4, seed=1))
     assert quilted < 0.8 * random
 
 
@@ -121,7 +120,7 @@ def test_quilting_map_round_trips_through_the_bundle(model, bundle):
     entry = json.loads((bundle / "manifest.json").read_text())["quilting_map"]
     assert entry["shape"] == [40, 56, 2] and entry["size"] == [40, 56]
     assert entry["sample_size"] == [32, 32] and entry["dtype"] == "uint16"
-    assert entry["texture"]["internal_format"] == "RG16UI" and entry["texture"]["width"] == 56
+    assert "texture" not in entry
     assert entry["sample_hash"] == qm.meta["sample_hash"]
     assert {k: entry[k] for k in ("patch", "overlap", "seed", "rule", "tileable")} == {
         "patch": 16, "overlap": qm.meta["overlap"], "seed": 3, "rule": "seam", "tileable": False,
@@ -132,6 +131,9 @@ def test_quilting_map_round_trips_through_the_bundle(model, bundle):
     back = load_quilting_map(bundle)
     assert back is not None and back.size == (40, 56)
     np.testing.assert_array_equal(back.indices, qm.indices)
+    opened = open_bundle(bundle).quilting_map()
+    assert opened is not None and opened.meta == back.meta
+    np.testing.assert_array_equal(opened.indices, qm.indices)
     assert back.meta["sample_hash"] == qm.meta["sample_hash"] and back.meta["patch"] == 16
     load_bundle(bundle)  # the material itself still loads
 
@@ -176,10 +178,10 @@ def test_bundle_refuses_a_map_of_another_sample(model, bundle):
 
 
 def test_synthesize_cli_writes_into_the_bundle(bundle, capsys):
-    args = ["synthesize", str(bundle), "--into-bundle", "--size", "40", "--patch", "16"]
+    args = ["synthesize", str(bundle), "--size", "40", "--patch", "16"]
     assert main([*args, "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["bundle"].endswith("quilting_map.bin") and summary["output"] is None
+    assert summary["output"].endswith("quilting_map.bin") and summary["in_bundle"]
     assert summary["seam_ratio"] < summary["seam_ratio_random"]
     qm = load_quilting_map(bundle)
     assert qm is not None and qm.size == (40, 40)
@@ -187,4 +189,4 @@ def test_synthesize_cli_writes_into_the_bundle(bundle, capsys):
     assert main([*args, "--size", "48", "--force"]) == 0
     qm = load_quilting_map(bundle)
     assert qm is not None and qm.size == (48, 48)
-    assert main(["synthesize", str(bundle)]) == 2 and "--into-bundle" in capsys.readouterr().err
+    assert main(["synthesize", str(bundle)]) == 2 and "-o NAME.qmap.npz" in capsys.readouterr().err

@@ -16,10 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from tolerances import assert_close
 
 from btfquilt.btf import LIGHT_CHUNK, has_checksums, open_btf
 from btfquilt.cli import main
 from btfquilt.directions import ubo2014
+
+pytestmark = pytest.mark.slow
 
 N = 151
 SIZE = 8
@@ -105,7 +108,7 @@ def test_a_dfmf_file_with_151_directions_imports(capsys, dfmf, imported):
     assert btf.provenance["format"] == "ubo2014"
     got, expected = btf.read(), dfmf[1]
     scale = float(np.abs(expected).max())
-    np.testing.assert_allclose(got, expected, atol=2e-3 * scale, rtol=2e-3)
+    assert_close(got, expected, "dfmf_float16", scale=scale)
     assert got.std() > 0.01 * scale
 
 
@@ -119,7 +122,7 @@ def test_both_compress_and_the_import_synthesizes_and_renders(capsys, sampled, i
     assert report["shape"] == [N, N, SIZE, SIZE, 3]
     assert report["psnr"] > 20 and report["heldout_lights"] > 0
 
-    report = cli(capsys, "synthesize", bundle, "--into-bundle", "--size", "16", "--patch", "8")
+    report = cli(capsys, "synthesize", bundle, "--size", "16", "--patch", "8")
     assert report["size"] == [16, 16] and report["features"]["views"] == N
 
     png = folder / "I.png"

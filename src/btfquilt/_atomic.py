@@ -32,6 +32,7 @@ __all__ = [
     "BUNDLE",
     "FILE",
     "HOST_TAG",
+    "OUTPUT_NAMES",
     "STOP_SIGNALS",
     "STORE",
     "VIEWER",
@@ -39,11 +40,13 @@ __all__ = [
     "Terminated",
     "atomic_dir",
     "atomic_file",
+    "check_name",
     "check_output",
     "check_outputs",
     "deferred_interrupt",
     "interrupt_for",
     "interrupt_status",
+    "kind_of",
     "process_alive",
     "remove_stale",
     "temporary_path",
@@ -132,6 +135,58 @@ BUNDLE = OutputKind(
 VIEWER = OutputKind("a btfquilt viewer export", True, _is_viewer)
 
 
+#: Leading bytes of files a user may give in the wrong place, and what each is.
+_MAGIC = (
+    (b"\x89PNG\r\n\x1a\n", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"\x93NUMPY", "a NumPy array (.npy)"),
+    (b"!DFMF08FC", "a UBO2014 BTF file (.btf)"),
+    (b"glTF", "a glTF mesh (.glb)"),
+)
+
+
+def kind_of(path: PathLike) -> str | None:
+    """What the existing ``path`` is, as a message names it ("a material bundle (.btfc)"): one
+    of btfquilt's inputs and outputs or a common file; None when it is none of those. For
+    messages that say what was given where something else was expected."""
+    p = Path(path)
+    try:
+        if p.is_dir():
+            for kind, what in (
+                (STORE, "a BTF store (.btf.zarr)"),
+                (BUNDLE, "a material bundle (.btfc)"),
+                (VIEWER, "a viewer export (export --html)"),
+            ):
+                if kind.holds(p):
+                    return what
+            return None
+        if not p.is_file():
+            return None
+        with open(p, "rb") as f:
+            head = f.read(16)
+    except OSError:
+        return None
+    for magic, what in _MAGIC:
+        if head.startswith(magic):
+            return what
+    if head[4:8] == b"ftyp":
+        return "an MP4 video"
+    if head.startswith(b"PK\x03\x04"):
+        import zipfile
+
+        try:
+            with zipfile.ZipFile(p) as z:
+                names = set(z.namelist()[:1000])
+        except Exception:  # a damaged archive raises many types
+            return "a zip archive"
+        if {"indices.npy", "meta.npy"} <= names:
+            return "a Quilting Map (.qmap.npz)"
+        if names and all(n.endswith(".npy") for n in names):
+            return "a NumPy archive (.npz)"
+        return "a zip archive"
+    return None
+
+
 def _unlike(path: Path, kind: OutputKind) -> str | None:
     """Why the existing ``path`` must not be replaced by ``kind`` (None: it may)."""
     st = path.lstat()
@@ -146,6 +201,32 @@ def _unlike(path: Path, kind: OutputKind) -> str | None:
             return f"is a file, not {kind.name}"
         return None if kind.holds(path) else f"is a file that is not {kind.name}"
     return "is neither a file nor a folder"
+
+
+#: What the command line writes under a name the user gives: (what it is, the ending a name
+#: should have, the endings accepted). A name that says otherwise (``-o k.jpg`` for a PNG) is
+#: refused (:func:`check_name`).
+OUTPUT_NAMES: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "png": ("a PNG image", ".png", (".png",)),
+    "mp4": ("an MP4 video", ".mp4", (".mp4",)),
+    "qmap": ("a Quilting Map", ".qmap.npz", (".npz",)),
+    "store": ("a BTF store", ".btf.zarr", (".zarr",)),
+    "bundle": ("a material bundle", ".btfc", (".btfc",)),
+    "html": ("an HTML page", ".html", (".html", ".htm")),
+}
+
+
+def check_name(path: PathLike, what: str, option: str | None = None) -> Path:
+    """Refuse an output name whose ending is not that of what is written there (``what``, a key
+    of :data:`OUTPUT_NAMES`): the file would not open as its name says."""
+    path = Path(path)
+    noun, ending, accepted = OUTPUT_NAMES[what]
+    name = path.name.lower()
+    if not name.endswith(accepted) or name in accepted:
+        raise BtfquiltError(
+            f"{noun} is written here; expected a name ending in {ending}", path=path, field=option
+        )
+    return path
 
 
 def check_output(path: PathLike, force: bool, kind: OutputKind) -> Path:

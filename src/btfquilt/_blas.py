@@ -1,10 +1,9 @@
 """One BLAS thread for linear algebra that runs beside other work.
 
 NumPy's OpenBLAS threads every call above a small size. When the machine's cores are busy, each
-call then waits until its whole thread team is scheduled: the hundreds of small calls of an
-eigendecomposition of 228 x 228 took 0.005 s alone and 0.8 s beside one other job on two cores
-(measured on the build machine). One thread is as fast at these sizes and never waits; where our
-own threads already split the work (one view each), it is the right count at any size.
+call then waits until its whole thread team is scheduled, and the hundreds of small calls of an
+eigendecomposition wait hundreds of times. One thread is as fast at these sizes and never waits;
+where our own threads already split the work (one view each), it is the right count at any size.
 """
 
 from __future__ import annotations

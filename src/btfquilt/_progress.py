@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterable, Iterator
-from typing import Any, TypeVar
-
-from tqdm.auto import tqdm
+from functools import cache
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from ._atomic import STOP_SIGNALS, interrupt_for
+
+if TYPE_CHECKING:
+    from tqdm.std import tqdm
 
 T = TypeVar("T")
 
@@ -28,7 +31,18 @@ def progress_bar(
     enabled: bool | None = None,
 ) -> Iterator[T]:
     """Iterate ``items`` with a bar; ``enabled=None`` shows it only when stderr is a terminal."""
+    if enabled is False or (enabled is None and not _on_terminal()):
+        for item in items:  # no bar: tqdm is not even loaded
+            _check()
+            yield item
+        return
     yield from _bar(items, total=total, desc=desc, unit=unit, enabled=enabled)
+
+
+def _on_terminal() -> bool:
+    """tqdm's own test for ``disable=None``: stderr is a terminal."""
+    isatty = getattr(sys.stderr, "isatty", None)
+    return isatty is None or bool(isatty())
 
 
 def progress_counter(
@@ -80,23 +94,30 @@ def _check() -> None:
         raise interrupt_for(_caught[0])
 
 
-class _Bar(tqdm):
-    """A bar whose every step raises a remembered Ctrl-C (see :func:`ctrl_c_checked`)."""
+@cache
+def _bar_type() -> type[tqdm]:
+    """tqdm's bar whose every step raises a remembered Ctrl-C (see :func:`ctrl_c_checked`).
+    Made on first use: tqdm loads logging and package metadata, which a command's start-up
+    does without; tqdm.std, not tqdm.auto, which loads asyncio."""
+    from tqdm.std import tqdm
 
-    def __iter__(self) -> Iterator[Any]:
-        for item in super().__iter__():
+    class Bar(tqdm):
+        def __iter__(self) -> Iterator[Any]:
+            for item in super().__iter__():
+                _check()
+                yield item
+
+        def update(self, n: float | None = 1) -> bool | None:
             _check()
-            yield item
+            return super().update(n)
 
-    def update(self, n: float | None = 1) -> bool | None:
-        _check()
-        return super().update(n)
+    return Bar
 
 
 def _bar(
     items: Iterable[T] | None, *, total: int | None, desc: str, unit: str, enabled: bool | None
 ) -> tqdm:
     disable = None if enabled is None else not enabled
-    return _Bar(
+    return _bar_type()(
         items, total=total, desc=desc, unit=unit, disable=disable, leave=False, dynamic_ncols=True
     )

@@ -226,11 +226,11 @@ class CheckedStore(LocalStore):
 
 
 def describe(e: BaseException) -> str:
-    """An exception of Zarr's or a codec's as a short line: a mismatched checksum in words."""
-    text = " ".join(str(e).split())
-    if "checksum" in text.lower():
+    """An exception of Zarr's or a codec's in our words (its own text is Zarr's internals): a
+    mismatched checksum, or bytes that do not decode."""
+    if "checksum" in str(e).lower():
         return "a CRC-32C checksum does not match: damaged bytes"
-    return f"{type(e).__name__}: {text[:200]}" if text else type(e).__name__
+    return "its bytes or metadata do not decode as the store's codecs say"
 
 
 class StoreArray(zarr.Array):

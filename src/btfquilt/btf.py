@@ -31,12 +31,20 @@ import zarr.codecs
 from numpy.typing import NDArray
 from zarr.core.metadata import ArrayV3Metadata
 
-from ._atomic import STORE, atomic_dir, deferred_interrupt
+from ._atomic import STORE, atomic_dir, deferred_interrupt, kind_of
 from ._store import CheckedStore, Members, StoreArray, describe, read_json, shard_key
 from .directions import MAX_DIRECTIONS, DirectionSet
 from .errors import BtfquiltError
 
-__all__ = ["BTF", "FORMAT_VERSION", "BTFWriter", "has_checksums", "open_btf", "verify_btf"]
+__all__ = [
+    "BTF",
+    "FORMAT_VERSION",
+    "BTFWriter",
+    "describe_btf",
+    "has_checksums",
+    "open_btf",
+    "verify_btf",
+]
 
 FORMAT_VERSION = 1
 COLOR_SPACES = ("linear-srgb",)
@@ -46,19 +54,16 @@ F32 = NDArray[np.float32]
 
 
 def _tile(n: int) -> int:
-    """Inner chunk edge for an image edge of ``n`` texels: 128, or all of it when smaller.
-
-    Measured on 256x256 views: 64-texel chunks read a view at half the speed (per-chunk cost).
-    """
+    """Inner chunk edge for an image edge of ``n`` texels: 128, or all of it when smaller
+    (smaller chunks add Zarr's cost per chunk to every read)."""
     return min(128, n)
 
 
-#: Lights per inner chunk. zarr's cost per chunk dominates reading: measured on 256x256 views
-#: of 81 lights, 9 lights a chunk read a view twice as fast as 1, and a 128x128 tile of every
-#: light 2.7 times; 27 only 5 % faster than 9. One light then decodes 9: a few milliseconds.
+#: Lights per inner chunk: Zarr's cost per chunk dominates reading a view or a tile, and
+#: decoding 9 lights to read one stays cheap.
 LIGHT_CHUNK = 9
-#: Blosc's LZ4 on bit planes: on half-float views of the built-in materials it packs as tightly
-#: as zstd (1.16:1) and decodes twice as fast, which is most of the time of reading a view.
+#: Blosc's LZ4 on bit planes: as tight as zstd on half-float views and faster to decode, which
+#: is most of the time of reading a view.
 COMPRESSOR = zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle")
 #: A CRC-32C after each inner chunk (Zarr puts one on each shard index already): damaged bytes
 #: are an error on reading, not wrong values. Stores written without it still read.
@@ -249,9 +254,16 @@ class BTFWriter:
 
     Examples
     --------
-    >>> with BTFWriter("x.btf.zarr", views, lights, (64, 64)) as w:  # doctest: +SKIP
-    ...     for i in range(len(views)):
-    ...         w.write_view(i, block)  # (L, H, W, 3)
+    >>> import tempfile
+    >>> from btfquilt.directions import uniform_hemisphere
+    >>> views = lights = uniform_hemisphere(2)
+    >>> block = np.zeros((len(lights), 4, 4, 3), np.float32)  # (L, H, W, 3)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     with BTFWriter(Path(tmp) / "x.btf.zarr", views, lights, (4, 4)) as w:
+    ...         for i in range(len(views)):
+    ...             w.write_view(i, block)
+    ...     open_btf(Path(tmp) / "x.btf.zarr").shape
+    (2, 2, 4, 4, 3)
     """
 
     def __init__(
@@ -505,12 +517,11 @@ def open_btf(path: str | os.PathLike[str]) -> BTF:
     path = Path(path)
     if not path.exists():
         raise BtfquiltError("no such file or folder", path=path)
-    if not path.is_dir():
-        raise BtfquiltError("not a Zarr store (expected a folder NAME.btf.zarr)", path=path)
-    members = Members(path)
-    group = read_json(members, "zarr.json")
-    if group is None:
-        raise BtfquiltError("not a Zarr store (no zarr.json)", path=path)
+    members = Members(path) if path.is_dir() else None
+    group = None if members is None else read_json(members, "zarr.json")
+    if members is None or group is None:
+        what = kind_of(path) or ("a folder without zarr.json" if path.is_dir() else "a file")
+        raise BtfquiltError(f"{what}, expected a BTF store (.btf.zarr)", path=path)
     where = path / "zarr.json"
     if not isinstance(group, dict) or group.get("zarr_format") != 3:
         raise BtfquiltError("not a Zarr v3 store (expected zarr_format 3)", path=where)
@@ -621,6 +632,50 @@ def verify_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
             "an older btfquilt, so damaged bytes that still decode would go unnoticed"
         )
     return {"shards": read, "absent_shards": absent, "checksums": checksums, "verdict": verdict}
+
+
+def describe_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
+    """What ``btfquilt info`` reports of a BTF: shape, layout, direction sets, size, and the
+    range and mean of its values, read one view at a time.
+
+    Returns ``{"path", "name", "shape", "dtype", "chunks", "shards", "color_space", "views",
+    "lights", "bytes_on_disk", "bytes_dense_8bit", "min", "max", "mean_rgb", "provenance"}``;
+    the path and bytes on disk are None (the chunks and shards empty) in memory.
+    """
+    from ._progress import progress_bar
+
+    lo, hi, total, count = np.inf, -np.inf, np.zeros(3), 0
+    views = progress_bar(
+        btf.iter_views(), total=btf.shape[0], desc="scan", unit="view", enabled=progress
+    )
+    for _, block in views:
+        lo, hi = min(lo, float(block.min())), max(hi, float(block.max()))
+        total += block.reshape(-1, 3).sum(axis=0, dtype=np.float64)
+        count += block.size // 3
+
+    def directions(d: DirectionSet) -> dict[str, Any]:
+        rings = sorted({round(float(t), 2) for t in np.degrees(d.theta)})
+        return {"name": d.name, "count": len(d), "theta_rings_deg": rings}
+
+    data = btf.data
+    axes = ("views", "lights", "rows", "cols", "channels")
+    return {
+        "path": None if btf.path is None else str(btf.path),
+        "name": btf.name,
+        "shape": dict(zip(axes, btf.shape, strict=True)),
+        "dtype": str(data.dtype),
+        "chunks": list(getattr(data, "chunks", None) or []),
+        "shards": list(getattr(data, "shards", None) or []),
+        "color_space": btf.color_space,
+        "views": directions(btf.views),
+        "lights": directions(btf.lights),
+        "bytes_on_disk": None if btf.path is None else store_bytes(btf.path),
+        "bytes_dense_8bit": int(np.prod(btf.shape)),
+        "min": lo,
+        "max": hi,
+        "mean_rgb": [round(float(x), 6) for x in total / max(count, 1)],
+        "provenance": btf.provenance,
+    }
 
 
 def store_bytes(path: str | os.PathLike[str]) -> int:

@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from PIL import Image
 
 from ._atomic import BUNDLE, FILE, STORE, atomic_file, check_output, check_outputs
+from ._png import save_png
 from .btf import BTF, open_btf
-from .errors import BtfquiltError
+from .errors import BtfquiltError, did_you_mean
 
 __all__ = ["DemoOptions", "run_demo"]
 
@@ -33,9 +33,11 @@ _COMPRESSION_KEYS = (
     "psnr_heldout",
     "psnr_heldout_raw_interpolation",
     "rmse_linear",
+    "payload_bytes",
     "output_bytes",
     "input_bytes_dense_8bit",
     "seconds_compress",
+    "seconds_evaluate",
 )
 
 
@@ -51,16 +53,17 @@ class DemoOptions:
     btf: str | None = None
     render_size: int = 512
     frames: int = 48
-    rd_crop: int = 64  # the whole default sample: 18 s of the run
+    rd_crop: int = 64  # the rate-distortion sweep's crop: the whole default sample
     seed: int = 0
 
     def __post_init__(self) -> None:
         """Every option checked before anything runs (nothing is written for a bad one)."""
-        from .sample import MATERIALS
+        from .sample.materials import MATERIALS
 
         if self.btf is None and self.material not in MATERIALS:
             raise BtfquiltError(
-                f"unknown material {self.material!r}; choose one of: {', '.join(MATERIALS)}",
+                f"unknown material {self.material!r}; choose one of: {', '.join(MATERIALS)}"
+                + did_you_mean(self.material, MATERIALS),
                 field="material",
             )
         for name, lo, hi in (
@@ -78,12 +81,20 @@ class DemoOptions:
 
 
 class _Stages:
-    """Runs named stages, prints progress per stage, records what each took and produced."""
+    """Runs named stages, prints progress per stage, records what each took and produced, and
+    the seconds the stage itself reports of its parts (``parts``: its own figures, which the
+    report sets beside the wall time)."""
 
     def __init__(self) -> None:
         self.rows: list[dict[str, Any]] = []
 
-    def __call__(self, name: str, fn: Callable[[], Any], produced: Callable[[Any], str]) -> Any:
+    def __call__(
+        self,
+        name: str,
+        fn: Callable[[], Any],
+        produced: Callable[[Any], str],
+        parts: Callable[[Any], dict[str, float]] | None = None,
+    ) -> Any:
         print(f"[{len(self.rows) + 1}] {name} ...", file=sys.stderr, flush=True)
         t = time.perf_counter()
         result = fn()
@@ -92,15 +103,10 @@ class _Stages:
                 "stage": name,
                 "seconds": round(time.perf_counter() - t, 2),
                 "produced": produced(result),
+                "parts": {k: round(v, 2) for k, v in (parts(result) if parts else {}).items()},
             }
         )
         return result
-
-
-def _save(img: np.ndarray | Image.Image, path: Path, force: bool) -> Path:
-    with atomic_file(path, force) as tmp:
-        (img if isinstance(img, Image.Image) else Image.fromarray(img)).save(tmp, format="PNG")
-    return path
 
 
 def _qmap_picture(qm: Any) -> np.ndarray:
@@ -117,20 +123,21 @@ def _qmap_picture(qm: Any) -> np.ndarray:
 def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False) -> dict[str, Any]:
     """Run the demo into folder ``out``; returns the stage table, metrics and outputs."""
     from .compress import load_bundle, preset
+    from .compress.bundle import attach_quilting_map
     from .compress.evaluate import plot_rate_distortion, rate_distortion, side_by_side
     from .compress.run import compress_to_bundle
     from .directions import ubo2003
     from .io import crop
     from .preview import save_contact_sheet
     from .render.camera import Camera, PointLight
+    from .render.exposure import auto_exposure, exposed
     from .render.material import REALTIME_COMPONENTS, RenderMaterial
     from .render.mesh import plane, torus_knot
     from .render.renderer import Renderer
     from .render.scene import default_camera, turntable_frames
     from .render.video import write_video
     from .sample import sample_material
-    from .synth.material import btf_seam_ratio, preview, synthesize
-    from .synth.quilt import random_tiling
+    from .synth.btf_synthesis import btf_seam_ratio_against_random, preview, synthesize
 
     out = Path(out)
     if opts.output_size < opts.patch or opts.size < opts.patch:
@@ -188,9 +195,12 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
             return compress_to_bundle(btf, preset(name), paths[name], force=force)
 
         def made(r: dict[str, Any], name: str = name) -> str:
-            return f"{names[name]}: {r['ratio']}:1, {r['psnr']} dB"
+            return f"{names[name]}: {r['ratio']:.2f}:1, {r['psnr']:.2f} dB"
 
-        report = stage(f"compress ({name} preset)", run, made)
+        def own(r: dict[str, Any]) -> dict[str, float]:
+            return {"compress": r["seconds_compress"], "measure": r["seconds_evaluate"]}
+
+        report = stage(f"compress ({name} preset)", run, made, own)
         metrics[f"compression_{name}"] = {k: report.get(k) for k in _COMPRESSION_KEYS}
     model = load_bundle(paths["balanced"])
 
@@ -200,16 +210,14 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         f"synthesize {opts.output_size}x{opts.output_size}, {opts.patch}x{opts.patch} patches",
         lambda: synthesize(model, size, opts.patch, seed=opts.seed, progress=False),
         lambda r: names["qmap"],
-    )
+        lambda r: {k.removeprefix("seconds_"): v for k, v in r[1].items()
+                   if k.startswith("seconds_") and isinstance(v, (int, float))},
+    )  # fmt: skip
     qm.save(paths["qmap"], force)
-    from .compress import bundle as bundle_io
-
-    if hasattr(bundle_io, "attach_quilting_map"):
-        bundle_io.attach_quilting_map(paths["balanced"], qm, force=True)
-    baseline = random_tiling(model.size, size, opts.patch, qm.meta["overlap"], opts.seed)
+    attach_quilting_map(paths["balanced"], qm, force=True, model=model)
     ratios = stage(
         "seam ratio (synthesized and random tiling)",
-        lambda: (btf_seam_ratio(model, qm, step=2), btf_seam_ratio(model, baseline, step=2)),
+        lambda: btf_seam_ratio_against_random(model, qm),
         lambda r: f"{r[0]:.3f} vs random {r[1]:.3f}",
     )
     metrics["synthesis"] = {
@@ -217,8 +225,8 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         "seam_ratio_random": round(ratios[1], 3), "output": list(size), "patch": opts.patch,
         "overlap": qm.meta["overlap"], "p": qm.meta.get("p"),
     }  # fmt: skip
-    stage("synthesis pictures", lambda: (_save(preview(model, qm), paths["synthesis"], force),
-                                         _save(_qmap_picture(qm), paths["qmap_png"], force)),
+    stage("synthesis pictures", lambda: (save_png(preview(model, qm), paths["synthesis"], force),
+                                         save_png(_qmap_picture(qm), paths["qmap_png"], force)),
           lambda r: f"{names['synthesis']}, {names['qmap_png']}")  # fmt: skip
 
     # 4. Rendering: the paper's figures 3 (a)-(d) and 4, and a turntable.
@@ -234,9 +242,7 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
 
     def renders() -> dict[str, Any]:
         with Renderer(mat, (n, n)) as r:
-            probe = r.render(flat, view1, [light1], output="linear")[..., :3]
-            lum = probe.sum(-1)[probe.sum(-1) > 0]
-            exposure = float(0.9 / max(np.percentile(lum, 99) / 3, 1e-6)) if lum.size else 1.0
+            exposure = auto_exposure(r, flat, view1, [light1])  # one for every figure
             kw = {"exposure": exposure, "tonemap": "aces"}
             shots = {
                 "fig3a": (flat, view1, [light1], {}), "fig3b": (flat, view1, [light2], {}),
@@ -247,13 +253,16 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
             }  # fmt: skip
             t = time.perf_counter()
             for key, (mesh, cam, lights, extra) in shots.items():
-                _save(r.render(mesh, cam, lights, **kw, **extra), paths[key], force)
-            per_frame = (time.perf_counter() - t) / len(shots)
+                save_png(r.render(mesh, cam, lights, **kw, **extra), paths[key], force)
+            stills = time.perf_counter() - t
         m = n - n % 2 if n <= 384 else 384
+        t = time.perf_counter()
         with Renderer(mat, (m, m)) as r:
             frames = turntable_frames(r, knot, knot_cam, knot_lights, opts.frames, "light", **kw)
             write_video(frames, paths["turntable"], 24, force, total=opts.frames)
-        return {"exposure": round(exposure, 3), "seconds_per_still": round(per_frame, 3),
+        return {"exposure": round(exposure, 3), "seconds_per_still": round(stills / len(shots), 3),
+                "seconds_stills": round(stills, 3),
+                "seconds_turntable": round(time.perf_counter() - t, 3),
                 "gpu_bytes": mat.info["gpu_bytes_total"],
                 "dense_sample_bytes_float16": mat.info["dense_bytes_float16"],
                 "components": mat.info["components"]}  # fmt: skip
@@ -262,6 +271,7 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         f"render figures 3 (a)-(d), 4 at {n}x{n} and a {opts.frames}-frame turntable",
         renders,
         lambda r: "fig3a-d, fig4, turntable.mp4",
+        lambda r: {"stills": r["seconds_stills"], "turntable": r["seconds_turntable"]},
     )
 
     # 5. Rate-distortion, on at most a crop of rd_crop texels so that the sweep stays short.
@@ -274,7 +284,7 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         )  # fmt: skip
         plot_rate_distortion(points, paths["rd"], title=f"{btf.name}, {c}x{c} texels",
                              force=force)  # fmt: skip
-        side_by_side(small, models, paths["side"], force=force)
+        side_by_side(small, models, paths["side"], display=exposed, force=force)
         return points
 
     points = stage("rate-distortion sweep", rd, lambda p: f"{names['rd']}: {len(p)} points")
@@ -292,38 +302,150 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
     return result
 
 
-def _table(rows: list[dict[str, Any]]) -> str:
-    if not rows:
-        return ""
-    keys = list(rows[0])
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
+#: A column of a report table: (key in the record, the label a reader sees, how a value reads).
+_Column = tuple[str, str, Callable[[Any], str]]
+
+
+def _fixed(digits: int) -> Callable[[Any], str]:
+    return lambda v: f"{v:.{digits}f}"
+
+
+def _mib(v: Any) -> str:
+    return f"{v / 2**20:.2f}"
+
+
+_COMPRESSION_COLUMNS: list[_Column] = [
+    ("preset", "preset", str),
+    ("ratio", "compression ratio (dense 8-bit : payload)*", lambda v: f"{v:.2f}:1"),
+    ("psnr", "PSNR, all samples (dB)", _fixed(2)),
+    ("psnr_heldout", "PSNR, held-out lights (dB)", _fixed(2)),
+    ("psnr_heldout_raw_interpolation", "PSNR, held-out lights by raw interpolation (dB)",
+     _fixed(2)),
+    ("rmse_linear", "RMSE (linear radiance)", _fixed(4)),
+    ("payload_bytes", "payload (MiB)", _mib),
+    ("output_bytes", "bundle on disk (MiB)", _mib),
+    ("input_bytes_dense_8bit", "dense at 8 bits (MiB)", _mib),
+    ("seconds_compress", "compressing (s)", _fixed(2)),
+    ("seconds_evaluate", "measuring (s)", _fixed(2)),
+]  # fmt: skip
+
+_SYNTHESIS_COLUMNS: list[_Column] = [
+    ("output", "output (texels)", lambda v: f"{v[0]} x {v[1]}"),
+    ("patch", "patch (texels)", str),
+    ("overlap", "overlap (texels)", str),
+    ("p", "tolerance p of the patch choice", str),
+    ("seam_ratio", "seam ratio, synthesized", _fixed(3)),
+    ("seam_ratio_random", "seam ratio, random tiling", _fixed(3)),
+    ("seconds", "synthesizing (s)", _fixed(2)),
+]
+
+_RENDERING_COLUMNS: list[_Column] = [
+    ("exposure", "exposure (set from the frame, for every figure)", _fixed(3)),
+    ("seconds_per_still", "seconds per still", _fixed(3)),
+    ("seconds_turntable", "turntable (s)", _fixed(2)),
+    ("components", "texel components decoded", lambda v: f"{v[0]} of {v[1]}"),
+    ("gpu_bytes", "material in GPU memory (MiB)", _mib),
+    ("dense_sample_bytes_float16", "the dense sample at float16, for comparison (MiB)", _mib),
+]
+
+
+def _cell(value: Any, show: Callable[[Any], str]) -> str:
+    if value is None:
+        return "–"
+    try:
+        return html.escape(show(value))
+    except (TypeError, ValueError, IndexError):
+        return html.escape(str(value))
+
+
+def _table(rows: list[dict[str, Any]], columns: list[_Column]) -> str:
+    """Rows as a table, a column per entry of ``columns`` that some row has."""
+    cols = [c for c in columns if any(c[0] in r for r in rows)]
+    head = "".join(
+        f"<th{' class=text' if k == cols[0][0] else ''}>{html.escape(label)}</th>"
+        for k, label, _ in cols
+    )
     body = "".join(
-        "<tr>" + "".join(f"<td>{html.escape(str(r.get(k, '')))}</td>" for k in keys) + "</tr>"
+        "<tr>"
+        + "".join(
+            f"<td{' class=text' if k == cols[0][0] else ''}>{_cell(r.get(k), show)}</td>"
+            for k, _, show in cols
+        )
+        + "</tr>"
         for r in rows
     )
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+def _fields(record: dict[str, Any], columns: list[_Column]) -> str:
+    """One record as a two-column table: label, value."""
+    rows = "".join(
+        f"<tr><th>{html.escape(label)}</th><td>{_cell(record.get(k), show)}</td></tr>"
+        for k, label, show in columns
+        if k in record
+    )
+    return f'<table class="fields">{rows}</table>'
+
+
+def _stages(rows: list[dict[str, Any]]) -> str:
+    """The stage table: wall time, and beside it the parts the stage reports itself, the rest
+    named as such, so that the two sets of figures can be read against each other."""
+
+    def parts(r: dict[str, Any]) -> str:
+        own = r.get("parts") or {}
+        if not own:
+            return ""
+        rest = r["seconds"] - sum(own.values())
+        shown = [f"{k.replace('_', ' ')} {v:.2f}" for k, v in own.items()]
+        return ", ".join([*shown, f"the rest {max(rest, 0.0):.2f}"])
+
+    body = "".join(
+        f"<tr><td class='text'>{html.escape(r['stage'])}</td><td>{r['seconds']:.2f}</td>"
+        f"<td class='text'>{html.escape(parts(r))}</td>"
+        f"<td class='text'>{html.escape(str(r['produced']))}</td></tr>"
+        for r in rows
+    )
+    total = sum(r["seconds"] for r in rows)
+    return (
+        "<table><tr><th class='text'>stage</th><th>wall time (s)</th>"
+        "<th class='text'>of which, as the stage reports it (s)</th>"
+        "<th class='text'>output</th></tr>"
+        f"{body}<tr><th class='text'>total</th><th>{total:.2f}</th><th></th><th></th></tr></table>"
+    )
+
+
 def _report(btf: BTF, result: dict[str, Any], names: dict[str, str]) -> str:
+    from .compress.config import RATIO_DEFINITION
+
     m = result["metrics"]
     comp = [
         {"preset": k.split("_", 1)[1], **v} for k, v in m.items() if k.startswith("compression_")
     ]
     syn = m["synthesis"]
 
-    def fig(key: str, caption: str) -> str:
-        return (f'<figure><img src="{names[key]}" alt="{html.escape(caption)}">'
+    def fig(key: str, caption: str, cls: str = "") -> str:
+        return (f'<figure class="{cls}"><img src="{names[key]}" alt="{html.escape(caption)}">'
                 f"<figcaption>{html.escape(caption)}</figcaption></figure>")  # fmt: skip
+
+    side_caption = (
+        "reference samples (left) against their reconstructions by each preset; each row at one "
+        "exposure set from its images as a render's is (ACES, sRGB), each texel enlarged"
+    )
 
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>btfquilt demo: {html.escape(btf.name)}</title>
 <style>
 body {{ font: 15px/1.45 system-ui, sans-serif; margin: 2em auto; max-width: 1100px; color: #222; }}
 figure {{ display: inline-block; margin: 0 1em 1em 0; vertical-align: top; }}
+figure.wide {{ display: block; margin: 0 0 1.5em; }}
 img, video {{ max-width: 100%; image-rendering: auto; border: 1px solid #ccc; }}
+figure.wide img {{ image-rendering: pixelated; }}
 figcaption {{ font-size: 13px; color: #555; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 13px; }}
 td, th {{ border: 1px solid #ccc; padding: 2px 8px; text-align: right; }}
+th {{ background: #f4f4f4; }}
+.fields th, td.text, th.text {{ text-align: left; }}
+.note {{ font-size: 13px; color: #555; }}
 .row figure {{ width: 48%; }}
 </style></head><body>
 <h1>btfquilt demo: {html.escape(btf.name)}</h1>
@@ -332,25 +454,26 @@ td, th {{ border: 1px solid #ccc; padding: 2px 8px; text-align: right; }}
 and with ours (<code>balanced</code>), quilted to {syn["output"][0]}x{syn["output"][1]} with
 {syn["patch"]}x{syn["patch"]} patches on the compressed coefficients, rendered by the GLSL
 shaders through the Quilting Map.</p>
-<h2>Stages</h2>{_table(result["stages"])}
+<h2>Stages</h2>{_stages(result["stages"])}
 <h2>The sample</h2>{fig("sheet", "contact sheet: rows are views, columns lights")}
-<h2>Compression</h2>{_table(comp)}
-<p>Ratios against the dense size at 8 bits per sample and channel; PSNR on clipped sRGB over
-all samples; held-out: fitted without a subset of the lights, evaluated on them, next to raw
-interpolation of the fitted lights.</p>
-{fig("rd", "rate-distortion of the sample")}{fig("side", "reference against reconstructions")}
-<h2>Synthesis</h2>
-<p>Seam ratio {syn["seam_ratio"]} (random tiling {syn["seam_ratio_random"]}); 1.0 means seams
-as smooth as the material itself. Overlap {syn["overlap"]}, p = {syn["p"]}.</p>
+<h2>Compression</h2>{_table(comp, _COMPRESSION_COLUMNS)}
+<p class="note">* {html.escape(RATIO_DEFINITION)}. PSNR on clipped sRGB over all samples;
+held-out: fitted without a subset of the lights, evaluated on them, next to raw interpolation
+of the fitted lights. MiB = 2<sup>20</sup> bytes.</p>
+{fig("side", side_caption, "wide")}
+{fig("rd", "rate-distortion of the sample: PSNR against compression ratio", "wide")}
+<h2>Synthesis</h2>{_fields(syn, _SYNTHESIS_COLUMNS)}
+<p class="note">Seam ratio: how visible the seams are against the material's own texel-to-texel
+differences, synthesized / random tiling of the same patches; 1.0 means seams as smooth as
+the material itself.</p>
 {fig("synthesis", "synthesized, its seams, and random tiling of the same sample")}
 {fig("qmap_png", "the Quilting Map (red: sample column, green: sample row; white: seams)")}
-<h2>Rendering (the paper's figures)</h2>
+<h2>Rendering (the paper's figures)</h2>{_fields(m["rendering"], _RENDERING_COLUMNS)}
 <div class="row">{fig("fig3a", "(a) light position 1")}{fig("fig3b", "(b) light position 2")}</div>
 <div class="row">{fig("fig3c", "(c) viewpoint 1")}{fig("fig3d", "(d) viewpoint 2")}</div>
 <div class="row">{fig("fig4", "figure 4: a complex object (torus knot)")}
 {fig("seams", "the same with the seam map")}</div>
 <figure><video src="{names["turntable"]}" controls loop muted autoplay></video>
 <figcaption>turntable: the light orbits the object</figcaption></figure>
-<h2>Metrics</h2><pre>{html.escape(json.dumps(m["rendering"], indent=1))}</pre>
 </body></html>
 """

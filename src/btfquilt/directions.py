@@ -125,6 +125,47 @@ def square_to_hemisphere(uv: ArrayLike) -> F64:
     return np.stack([x * s, y * s, 1.0 - r2], axis=-1)
 
 
+#: Two directions closer than this (Euclidean, on the unit sphere) are the same direction.
+_SAME = 1e-5
+
+
+def _close_pair(v: F64, r: float) -> tuple[int, int] | None:
+    """A pair (i, j), i < j, of rows of ``v`` (n, 3) at most ``r`` apart, or None; the first
+    such pair unless many points crowd one spot.
+
+    Points are binned in cubes of edge ``r``: a close pair lies in one cube or in two adjacent
+    ones. A cube holding more than 8 points holds a close pair (of its 8 half-edge sub-cubes one
+    holds two), so past that check every cube holds at most 8 and the candidates are O(n).
+    NumPy only, so that reading a store's direction tables does not load SciPy.
+    """
+    n = len(v)
+    cell = np.floor(v / r).astype(np.int64)
+    cell -= cell.min(axis=0) - 1
+    m = int(cell.max()) + 2
+    key = (cell[:, 0] * m + cell[:, 1]) * m + cell[:, 2]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    _, start, count = np.unique(sorted_key, return_index=True, return_counts=True)
+    for s in start[count > 8][:1]:
+        members = order[s : s + 9]
+        d = np.linalg.norm(v[members][:, None] - v[members][None], axis=-1)
+        a, b = np.nonzero(np.triu(d <= r, 1))
+        return int(members[a[0]]), int(members[b[0]])
+    pairs: list[tuple[int, int]] = []
+    position = np.arange(n)
+    # Half the neighbouring cubes (and the cube itself): the other half sees the same pairs.
+    for dx, dy, dz in [(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)][13:]:
+        near = sorted_key + (dx * m + dy) * m + dz  # sorted: a fast search
+        lo = np.searchsorted(sorted_key, near, "left")
+        hits = np.searchsorted(sorted_key, near, "right") - lo
+        p = np.repeat(position, hits)
+        q = np.repeat(lo, hits) + np.arange(len(p)) - np.repeat(np.cumsum(hits) - hits, hits)
+        close = (p != q) & (np.linalg.norm(v[order[p]] - v[order[q]], axis=1) <= r)
+        i, j = order[p[close]], order[q[close]]
+        pairs.extend(zip(np.minimum(i, j).tolist(), np.maximum(i, j).tolist(), strict=True))
+    return min(pairs) if pairs else None
+
+
 @dataclass(frozen=True, eq=False)
 class DirectionSet:
     """An ordered set of unit directions on the upper hemisphere.
@@ -152,11 +193,9 @@ class DirectionSet:
             raise BtfquiltError(
                 "directions must lie on the upper hemisphere (z >= 0)", field=self.name
             )
-        from scipy.spatial import cKDTree
-
-        close = sorted(cKDTree(v).query_pairs(1e-5))
-        if close:
-            i, j = close[0]
+        close = _close_pair(v, _SAME)
+        if close is not None:
+            i, j = close
             raise BtfquiltError(f"directions {i} and {j} are the same", field=self.name)
         v = v.copy()
         v.flags.writeable = False
@@ -321,7 +360,13 @@ def uniform_hemisphere(n: int) -> DirectionSet:
 
 def direction_set(name: str) -> DirectionSet:
     """A named set: ``ubo2003``, ``ubo2014`` or ``uniform-N`` (N from 1 to
-    :data:`MAX_DIRECTIONS`)."""
+    :data:`MAX_DIRECTIONS`).
+
+    Examples
+    --------
+    >>> [len(direction_set(name)) for name in ("ubo2003", "ubo2014", "uniform-7")]
+    [81, 151, 7]
+    """
     if name == "ubo2003":
         return ubo2003()
     if name == "ubo2014":

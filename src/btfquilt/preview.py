@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ._atomic import atomic_file
+from ._png import save_png
 from .btf import BTF
 from .color import to_uint8
 from .directions import DirectionSet, from_theta_phi
@@ -133,7 +133,4 @@ def save_contact_sheet(
     btf: BTF, path: str | os.PathLike[str], *, force: bool = False, cell: int | None = None
 ) -> Path:
     """Write the contact sheet of ``btf`` as a PNG, atomically."""
-    sheet = contact_sheet(btf, cell=cell)
-    with atomic_file(path, force) as tmp:
-        sheet.save(tmp, format="PNG")
-    return Path(path)
+    return save_png(contact_sheet(btf, cell=cell), path, force)

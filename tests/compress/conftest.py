@@ -22,6 +22,18 @@ def pebbles16(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def pebbles16_24(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The same material at 24 x 24 equal-area directions, on disk: for what does not depend
+    on the layout of the direction set, at a tenth of the data."""
+    from btfquilt.directions import uniform_hemisphere
+    from btfquilt.sample import sample_material
+
+    out = tmp_path_factory.mktemp("btf") / "pebbles16-24.btf.zarr"
+    sample_material("pebbles", 16, uniform_hemisphere(24), out=out, progress=False, supersample=1)
+    return out
+
+
+@pytest.fixture(scope="session")
 def smooth_btf() -> BTF:
     """A synthetic BTF (12x10 texels) whose light dependence is a degree-2 polynomial of the
     light vector, with view-dependent, texel-dependent colours: exactly in SH order 3."""

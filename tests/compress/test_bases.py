@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 from scipy.special import sph_harm_y
-from tolerances import BASIS_EXACT, ORTHONORMAL
+from tolerances import assert_close
 
 from btfquilt.compress import Basis, hsh_eval, sh_eval, sh_index
 from btfquilt.errors import BtfquiltError
@@ -26,15 +26,15 @@ def test_sh_known_values() -> None:
     x, y, z = 0.48, -0.6, 0.64
     y_ = sh_eval(np.array([[x, y, z]]), 3)[0]
     c1 = np.sqrt(3 / (4 * np.pi))
-    assert y_[0] == pytest.approx(0.5 / np.sqrt(np.pi), abs=BASIS_EXACT)
+    assert_close(y_[0], 0.5 / np.sqrt(np.pi), "basis")
     # No Condon-Shortley phase: the degree-1 functions are +c y, +c z, +c x.
-    np.testing.assert_allclose(y_[1:4], [c1 * y, c1 * z, c1 * x], atol=BASIS_EXACT)
+    assert_close(y_[1:4], [c1 * y, c1 * z, c1 * x], "basis")
     c2 = 0.5 * np.sqrt(15 / np.pi)
-    np.testing.assert_allclose(
+    assert_close(
         y_[4:9],
         [c2 * x * y, c2 * y * z, 0.25 * np.sqrt(5 / np.pi) * (3 * z * z - 1), c2 * x * z,
          0.5 * c2 * (x * x - y * y)],
-        atol=BASIS_EXACT,
+        "basis",
     )  # fmt: skip
 
 
@@ -51,21 +51,21 @@ def test_sh_matches_scipy_without_condon_shortley() -> None:
                 ref = c.real
             else:
                 ref = np.sqrt(2) * (-1) ** m * (c.real if m > 0 else c.imag)
-            np.testing.assert_allclose(y[:, sh_index(l, m)], ref, atol=BASIS_EXACT * 10)
+            assert_close(y[:, sh_index(l, m)], ref, "basis_scipy")
 
 
 @pytest.mark.parametrize("order", [1, 4, 8])
 def test_sh_orthonormal_on_sphere(order: int) -> None:
     dirs, w = _sphere_quadrature(order + 2, hemisphere=False)
     y = sh_eval(dirs, order)
-    np.testing.assert_allclose((y * w[:, None]).T @ y, np.eye(order**2), atol=ORTHONORMAL)
+    assert_close((y * w[:, None]).T @ y, np.eye(order**2), "orthonormal")
 
 
 @pytest.mark.parametrize("order", [1, 4, 8])
 def test_hsh_orthonormal_on_hemisphere(order: int) -> None:
     dirs, w = _sphere_quadrature(order + 4, hemisphere=True)
     h = hsh_eval(dirs, order)
-    np.testing.assert_allclose((h * w[:, None]).T @ h, np.eye(order**2), atol=ORTHONORMAL)
+    assert_close((h * w[:, None]).T @ h, np.eye(order**2), "orthonormal")
 
 
 def test_hsh_known_values() -> None:
@@ -73,10 +73,10 @@ def test_hsh_known_values() -> None:
     z = 0.3
     d = np.array([[np.sqrt(1 - z * z), 0.0, z]])
     h = hsh_eval(d, 2)[0]
-    assert h[0] == pytest.approx(1 / np.sqrt(2 * np.pi), abs=BASIS_EXACT)
-    assert h[2] == pytest.approx(np.sqrt(3 / (2 * np.pi)) * (2 * z - 1), abs=BASIS_EXACT)
+    assert_close(h[0], 1 / np.sqrt(2 * np.pi), "basis")
+    assert_close(h[2], np.sqrt(3 / (2 * np.pi)) * (2 * z - 1), "basis")
     # H_1^1 = sqrt(3/(2 pi)) * 2 sqrt(z (1 - z)) cos(phi), phi = 0 here.
-    assert h[3] == pytest.approx(np.sqrt(3 / (2 * np.pi)) * 2 * np.sqrt(z * (1 - z)), abs=1e-12)
+    assert_close(h[3], np.sqrt(3 / (2 * np.pi)) * 2 * np.sqrt(z * (1 - z)), "basis")
 
 
 def test_sh_index_and_counts() -> None:

@@ -6,6 +6,7 @@ import pytest
 
 from btfquilt.btf import open_btf
 from btfquilt.compress import compress, load_bundle, preset, save_bundle
+from btfquilt.compress.bundle import open_bundle
 from btfquilt.errors import BtfquiltError
 
 
@@ -25,14 +26,36 @@ def bundle(pebbles16, tmp_path_factory):
 def test_round_trip_is_exact(bundle) -> None:
     model, path = bundle
     back = load_bundle(path)
-    assert isinstance(np.asarray(back.coefficients).base, np.ndarray) or True
+    mapped = np.asarray(back.coefficients).base  # memory-mapped from the bundle, not read in
+    assert isinstance(mapped, np.memmap)
     for v in (0, 40, 80):
         np.testing.assert_array_equal(back.reconstruct_view(v), model.reconstruct_view(v))
     man = json.loads((path / "manifest.json").read_text())
     assert man["format"] == "btfquilt-material" and man["version"] == 1
-    tex = man["arrays"]["coefficients"]["texture"]
-    assert tex["internal_format"] == "RGBA8" and tex["depth"] == 3  # 12 components, 4 a layer
+    assert man["arrays"]["coefficients"]["shape"] == [3, 16, 16, 4]  # 12 components, 4 a layer
+    assert not any("texture" in a for a in man["arrays"].values())
     assert (path / "coefficients.bin").stat().st_size == 3 * 16 * 16 * 4
+
+
+def test_loads_texture_descriptors_of_older_writers(bundle, tmp_path) -> None:
+    dst = _copy(bundle[1], tmp_path)
+    man = json.loads((dst / "manifest.json").read_text())
+    man["arrays"]["coefficients"]["texture"] = {
+        "target": "TEXTURE_2D_ARRAY", "internal_format": "RGBA8", "width": 16, "height": 16,
+        "depth": 3,
+    }  # fmt: skip
+    (dst / "manifest.json").write_text(json.dumps(man))
+    np.testing.assert_array_equal(load_bundle(dst).coefficients, bundle[0].coefficients)
+
+
+def test_open_bundle_reads_the_manifest_once(bundle, tmp_path) -> None:
+    model, path = bundle
+    opened = open_bundle(path)
+    np.testing.assert_array_equal(opened.model.coefficients, model.coefficients)
+    assert opened.extra == {} and opened.quilting_map() is None
+    dst = tmp_path / "extra.btfc"
+    save_bundle(model, dst, extra={"metrics": {"psnr": 30.0}})
+    assert open_bundle(dst).extra == {"metrics": {"psnr": 30.0}}
 
 
 def test_refuses_overwrite(bundle) -> None:

@@ -3,10 +3,10 @@ import json
 from btfquilt.cli import main
 
 
-def test_compress_cli_json(pebbles16, tmp_path, capsys) -> None:
+def test_compress_cli_json(pebbles16_24, tmp_path, capsys) -> None:
     out = tmp_path / "p.btfc"
     rc = main([
-        "compress", str(pebbles16), "-o", str(out), "--preset", "paper",
+        "compress", str(pebbles16_24), "-o", str(out), "--preset", "paper",
         "--texel-components", "8", "--quantization", "uint8", "--json",
     ])  # fmt: skip
     assert rc == 0

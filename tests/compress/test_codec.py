@@ -1,10 +1,11 @@
 import numpy as np
 import pytest
-from tolerances import DECODE_CONSISTENT, FLOAT16_REL, TOL
+from tolerances import FLOAT16_REL, HELDOUT_BELOW_CEILING_DB, assert_close
 
 from btfquilt.btf import BTF, open_btf
+from btfquilt.color import linear_to_srgb
 from btfquilt.compress import CompressionConfig, compress, model_errors, preset
-from btfquilt.compress.codec import payload_bytes, texel_components_for_ratio
+from btfquilt.compress.config import payload_bytes, texel_components_for_ratio
 from btfquilt.compress.metrics import holdout_split, interpolation_errors
 from btfquilt.errors import BtfquiltError
 
@@ -29,26 +30,40 @@ def test_paper_preset_recovers_a_function_inside_the_basis(smooth_btf: BTF) -> N
         {"basis": "hsh", "transfer": "srgb", "quantization": "uint8"},
     ],
 )  # fmt: skip
-def test_each_stage_decodes_consistently(pebbles16, changes) -> None:
-    btf = open_btf(pebbles16)
+def test_each_stage_decodes_consistently(pebbles16_24, changes) -> None:
+    btf = open_btf(pebbles16_24)
     cfg = preset("paper").with_(**changes)
     m = compress(btf, cfg)
     # evaluate() at sample directions equals the per-view reconstruction.
     rng = np.random.default_rng(2)
     n = 64
     r, c = rng.integers(0, 16, n), rng.integers(0, 16, n)
-    vi, li = rng.integers(0, 81, n), rng.integers(0, 81, n)
+    vi, li = rng.integers(0, len(btf.views), n), rng.integers(0, len(btf.lights), n)
     got = m.evaluate(r, c, btf.views.vectors[vi], btf.lights.vectors[li])
     ref = np.stack(
         [m.reconstruct_view(int(v))[l, rr, cc] for v, l, rr, cc in zip(vi, li, r, c, strict=True)]
     )
-    np.testing.assert_allclose(got, ref, atol=DECODE_CONSISTENT, rtol=DECODE_CONSISTENT)
+    assert_close(got, ref, "decode")
+    # The error reported is the reconstruction's, as metrics.py defines PSNR; a projection
+    # (PCA) or coarser codes only drop detail of the plain fit.
     psnr = model_errors(m, btf).psnr()
-    assert 18.0 < psnr < 60.0
+    assert_close(psnr, _psnr_by_definition(m, btf), "psnr_db")
+    if {"view_stage", "texel_stage"} & set(changes):
+        assert psnr < model_errors(compress(btf, preset("paper")), btf).psnr()
 
 
-def test_stages_trade_size_for_error(pebbles16) -> None:
-    btf = open_btf(pebbles16)
+def _psnr_by_definition(model, btf: BTF) -> float:
+    """Linear RGB clipped to [0, 1], sRGB-encoded, ``10 log10(1 / MSE)`` over every sample."""
+
+    def shown(x: np.ndarray) -> np.ndarray:
+        return linear_to_srgb(np.clip(x, 0.0, 1.0)).astype(np.float64)
+
+    mse = np.mean((shown(model.reconstruct().data) - shown(btf.load().data)) ** 2)
+    return float(10 * np.log10(1.0 / mse))
+
+
+def test_stages_trade_size_for_error(pebbles16_24) -> None:
+    btf = open_btf(pebbles16_24)
     base = preset("paper")
     full = model_errors(compress(btf, base), btf).psnr()
     few = base.with_(texel_stage="pca", texel_components=2, quantization="uint8")
@@ -72,7 +87,7 @@ def test_continuous_view_interpolation(pebbles16) -> None:
     light = btf.lights.vectors[[20]]
     got = m.evaluate([3], [4], mid[None], light)
     ref = sum(w[0, i] * m.reconstruct_view(int(idx[0, i]))[20, 3, 4] for i in range(3))
-    np.testing.assert_allclose(got[0], ref, atol=DECODE_CONSISTENT)
+    assert_close(got[0], ref, "decode")
 
 
 def test_target_ratio_sets_components(pebbles16) -> None:
@@ -91,7 +106,9 @@ def test_heldout_and_ceiling(pebbles16) -> None:
     m = compress(btf, preset("paper"), light_index=fit.tolist())
     assert len(m.lights) == len(fit)
     held_psnr = model_errors(m, btf, held).psnr()
-    assert 15 < held_psnr and 15 < ceiling
+    # Between fitted lights the fit predicts nearly as well as interpolating the raw samples
+    # does, and not better: that is the ceiling, the quality of keeping the raw data.
+    assert ceiling - HELDOUT_BELOW_CEILING_DB < held_psnr < ceiling
 
 
 def test_bad_input(smooth_btf: BTF) -> None:
@@ -126,26 +143,29 @@ def test_nan_in_store_is_caught_while_reading(tmp_path, smooth_btf: BTF) -> None
         compress(open_btf(path), preset("paper"))
 
 
-def test_compress_leaves_an_in_memory_btf_unchanged(pebbles16) -> None:
-    btf = open_btf(pebbles16).load()
+def test_compress_leaves_an_in_memory_btf_unchanged(pebbles16_24) -> None:
+    btf = open_btf(pebbles16_24).load()
     before = btf.data.copy()
-    compress(btf, preset("balanced").with_(target_ratio=None, texel_components=8))
+    cfg = preset("balanced").with_(
+        light_order=4, view_components=12, target_ratio=None, texel_components=8
+    )
+    compress(btf, cfg)
     np.testing.assert_array_equal(btf.data, before)  # the sRGB transfer works on copies
 
 
-@pytest.mark.parametrize("batch", [1, 7, 81])
-def test_view_batches_project_every_view_once(pebbles16, monkeypatch, batch) -> None:
+@pytest.mark.parametrize("batch", [1, 7, 24])
+def test_view_batches_project_every_view_once(pebbles16_24, monkeypatch, batch) -> None:
     """The streamed projection onto the view basis, a batch of views at a time (the last one
     short), equals projecting every view's light coefficients at once."""
-    from btfquilt.compress import codec
+    from btfquilt.compress import fit_matrix, memory
+    from btfquilt.compress._arithmetic import fit_view, view_basis
 
-    btf = open_btf(pebbles16)
-    cfg = preset("balanced")
-    p = codec.fit_matrix(cfg.light_basis, btf.lights).astype(np.float32)
-    u = codec.view_basis(codec.view_gram(btf, p, None, "srgb", False), 12)
-    every = np.stack([codec.fit_view(btf, v, p, None, "srgb") for v in range(81)], axis=1)
+    btf = open_btf(pebbles16_24)
+    cfg = preset("balanced").with_(light_order=4)  # within the 24 lights
+    p = fit_matrix(cfg.light_basis, btf.lights).astype(np.float32)
+    u = view_basis(memory.view_gram(btf, p, None, "srgb", False), 12)
+    every = np.stack([fit_view(btf, v, p, None, "srgb") for v in range(24)], axis=1)
     ref = np.einsum("vj,nvkc->njkc", u, every).reshape(len(every), -1)
-    monkeypatch.setattr(codec, "VIEW_BATCH", batch)
-    got = codec.texel_vectors(btf, p, None, "srgb", u, False)
-    rtol = TOL["float32"]["rtol"]  # float32 sums in another order
-    np.testing.assert_allclose(got, ref, rtol=rtol, atol=rtol * float(np.abs(ref).max()))
+    monkeypatch.setattr(memory, "VIEW_BATCH", batch)
+    got = memory.texel_vectors(btf, p, None, "srgb", u, False)
+    assert_close(got, ref, "float32_sums", scale=float(np.abs(ref).max()))

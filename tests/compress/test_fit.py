@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from tolerances import FIT_EXACT, FIT_REGULARIZED
+from tolerances import FIT_REGULARIZED, TOL, assert_close
 
 from btfquilt.compress import Basis, fit_matrix, fit_values
 from btfquilt.directions import DirectionSet, ubo2003, uniform_hemisphere
@@ -15,7 +15,7 @@ def test_fit_recovers_a_known_expansion(kind: str) -> None:
     lights = ubo2003()
     coef = rng.normal(size=(16, 5))
     values = basis(lights.vectors) @ coef
-    np.testing.assert_allclose(fit_values(values, basis, lights, 0.0), coef, atol=FIT_EXACT)
+    assert_close(fit_values(values, basis, lights, 0.0), coef, "fit_exact")
     # The default regularization damps high degrees only mildly on content that decays with
     # degree, as reflectance does.
     smooth = coef / (1.0 + basis.degrees[:, None]) ** 2
@@ -34,7 +34,7 @@ def test_fit_beats_naive_projection() -> None:
     naive = basis(lights.vectors).T @ f * (2 * np.pi / len(lights))
     err_ls = np.abs(basis(lights.vectors) @ ls - f).max()
     err_naive = np.abs(basis(lights.vectors) @ naive - f).max()
-    assert err_ls < FIT_EXACT < err_naive
+    assert err_ls < TOL["fit_exact"]["atol"] < err_naive
 
 
 def test_underdetermined_and_rank_deficient() -> None:

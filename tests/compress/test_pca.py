@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from tolerances import PCA_SUBSPACE
+from tolerances import PCA_SUBSPACE, assert_close
 
 from btfquilt.compress import LocalBlocks, fit_pca
 from btfquilt.compress.quantize import dequantize, quantize
@@ -19,7 +19,7 @@ def test_streaming_methods_fit_the_same_model() -> None:
     x = _data()
     exact = fit_pca(LocalBlocks(x, 512), 6, method="exact")
     sub = fit_pca(LocalBlocks(x, 700), 6, method="subspace", power_iters=4, seed=5)
-    np.testing.assert_allclose(exact.mean, x.mean(axis=0, dtype=np.float64), atol=1e-5)
+    assert_close(exact.mean, x.mean(axis=0, dtype=np.float64), "pca_mean")
     cos = np.abs(np.sum(exact.components * sub.components, axis=1))
     assert np.all(1 - cos < PCA_SUBSPACE)
     ref = np.linalg.svd(x - x.mean(0), full_matrices=False)[2][:6]

@@ -6,12 +6,13 @@ import logging
 
 import numpy as np
 import pytest
-from tolerances import TILED_VS_MEMORY, TILED_VS_MEMORY_8BIT
+from tolerances import TILED_VS_MEMORY, TILED_VS_MEMORY_8BIT, assert_close
 
 from btfquilt.btf import BTF, BTFWriter, open_btf
 from btfquilt.cli import main
 from btfquilt.compress import compress, model_errors, preset
-from btfquilt.compress.tiled import compress_tiled, tiles_for, view_sample
+from btfquilt.compress._arithmetic import tiles_for, view_sample
+from btfquilt.compress.tiled import compress_tiled
 from btfquilt.directions import ubo2003
 from btfquilt.errors import BtfquiltError
 
@@ -56,8 +57,8 @@ def test_view_sample_takes_every_column() -> None:
     assert view_sample([(0, 200, 0, 75)]) == [(0, 2)]  # 15000 // 4096 = 3, a factor of 75
 
 
-def test_tiled_matches_in_memory(pebbles16) -> None:
-    btf = open_btf(pebbles16)
+def test_tiled_matches_in_memory(pebbles16_24) -> None:
+    btf = open_btf(pebbles16_24)
     cfg = preset("paper").with_(light_order=3, **STAGES)
     ref = compress(btf, cfg)
     got = compress_tiled(btf, cfg, tile=8)  # 4 tiles, on 2 threads
@@ -67,18 +68,18 @@ def test_tiled_matches_in_memory(pebbles16) -> None:
     assert again.coefficients.tobytes() == got.coefficients.tobytes()  # deterministic
 
 
-def test_tiled_cli(pebbles16, tmp_path, capsys) -> None:
-    btf = open_btf(pebbles16)
-    fit = list(range(0, 81, 2))
+def test_tiled_cli(pebbles16_24, tmp_path, capsys) -> None:
+    btf = open_btf(pebbles16_24)
+    fit = list(range(0, 24, 2))
     cfg = preset("paper").with_(light_order=3)
     memory = compress(btf, cfg)
     _close(compress_tiled(btf, cfg, light_index=fit), compress(btf, cfg, light_index=fit))
     out = tmp_path / "t.btfc"
-    args = ["compress", str(pebbles16), "-o", str(out), "--preset", "paper", "--light-order",
+    args = ["compress", str(pebbles16_24), "-o", str(out), "--preset", "paper", "--light-order",
             "3", "--no-holdout", "--json", "--scheduler", "threads", "--tile", "8"]  # fmt: skip
     assert main(args) == 0
     tiled = json.loads(capsys.readouterr().out)
-    assert abs(tiled["psnr"] - model_errors(memory, btf).psnr()) < 0.01
+    assert_close(tiled["psnr"], model_errors(memory, btf).psnr(), "psnr_db")
     bad = tmp_path / "x.btfc"
     assert main([*args[:3], str(bad), *args[4:-4], "--scheduler", "nonsense://x"]) == 2
     assert "--scheduler" in capsys.readouterr().err and not bad.exists()
@@ -104,6 +105,7 @@ def big_store(tmp_path_factory) -> tuple:
     return path, 81 * 81 * h * w * 3 * 4
 
 
+@pytest.mark.slow
 def test_local_cluster_with_less_memory_than_the_input(big_store) -> None:
     distributed = pytest.importorskip("distributed")
     path, dense_bytes = big_store

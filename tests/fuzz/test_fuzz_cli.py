@@ -3,7 +3,8 @@
 Every case must end in one of two ways: exit 0 with its outputs written, or exit 2 with one line
 on stderr and no traceback. Either way nothing outside the named outputs changes (inputs, the
 user's own files) and no temporary folder is left behind. Mutated data runs in a child process
-under a memory limit and a time limit, so a hang or a runaway allocation fails the case.
+under a memory limit and a time limit, so a hang or a runaway allocation fails the case; every
+kind of mutation is run at least once (an explicit example each), then drawn ones.
 
 Set ``BTFQUILT_FUZZ_EXAMPLES`` to run more cases than the suite's default, and
 ``BTFQUILT_FUZZ_REPORT=FILE`` to write the outcome counts as JSON.
@@ -18,20 +19,21 @@ import io
 import itertools
 import json
 import os
-import resource
 import shutil
 import signal
-import subprocess
-import sys
 import tempfile
 from collections import Counter
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from btfquilt.cli import main
+
+from .children import ForkServer
+
+pytestmark = pytest.mark.slow
 
 EXAMPLES = int(os.environ.get("BTFQUILT_FUZZ_EXAMPLES", "0"))
 #: Seconds and bytes of address space one mutated-data case may use.
@@ -63,60 +65,17 @@ def _fuzz_settings(default: int) -> settings:
 
 
 @pytest.fixture(scope="module")
-def inputs(tmp_path_factory) -> Path:
+def inputs(pebbles16_paper, tmp_path_factory) -> Path:
     """A store, a bundle with a map in it, a separate map and an image, in one folder."""
     import numpy as np
     from PIL import Image
 
     d = tmp_path_factory.mktemp("fuzz-inputs")
-    assert (
-        main(
-            [
-                "sample",
-                "--material",
-                "pebbles",
-                "--size",
-                "16",
-                "--directions",
-                "uniform-24",
-                "--supersample",
-                "1",
-                "-o",
-                str(d / "S.btf.zarr"),
-            ]
-        )
-        == 0
-    )
-    assert (
-        main(
-            [
-                "compress",
-                str(d / "S.btf.zarr"),
-                "-o",
-                str(d / "v.btfc"),
-                "--preset",
-                "paper",
-                "--no-holdout",
-            ]
-        )
-        == 0
-    )
-    assert (
-        main(
-            [
-                "synthesize",
-                str(d / "v.btfc"),
-                "-o",
-                str(d / "m.qmap.npz"),
-                "--size",
-                "32",
-                "--patch",
-                "8",
-                "--into-bundle",
-            ]
-        )
-        == 0
-    )
+    for name in ("S.btf.zarr", "v.btfc"):
+        shutil.copytree(pebbles16_paper / name, d / name)
+    for where in (["-o", str(d / "m.qmap.npz")], []):  # a map file, then the bundle's own
+        synthesize = ["synthesize", str(d / "v.btfc"), *where, "--size", "32", "--patch", "8"]
+        assert main(synthesize) == 0
     rng = np.random.default_rng(0)
     Image.fromarray(rng.integers(0, 256, (24, 24, 3), dtype=np.uint8)).save(d / "photo.png")
     return d
@@ -287,13 +246,18 @@ COMMANDS = st.one_of(
 
 
 def _outputs(argv: list[str]) -> set[str]:
-    """The paths a command names as outputs (and what its defaults derive from them)."""
-    named = {"-o", "--output", "--seams", "--preview", "--html", "--map", "--turntable"}
-    outs = {b for a, b in itertools.pairwise(argv) if a in named}
-    for o in list(outs):
-        stem = o.split("/")[-1].split(".")[0]
-        outs.add(str(Path(o).with_name(stem + ".png")))  # synthesize's default preview
-    return outs
+    """The paths a command names as outputs."""
+    named = {
+        "-o",
+        "--output",
+        "--seams",
+        "--preview",
+        "--html",
+        "--map",
+        "--turntable",
+        "--single-file",
+    }
+    return {b for a, b in itertools.pairwise(argv) if a in named}
 
 
 def _touched_only(before: dict[str, str], after: dict[str, str], outputs: set[str]) -> list[str]:
@@ -411,8 +375,32 @@ def _mutate(target: Path, how: str, at: float) -> bool:
     return True
 
 
-def _limits() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (CASE_MEMORY, CASE_MEMORY))
+@pytest.fixture(scope="module")
+def children():
+    """Where the mutated-data cases run: one child process each (see children.py)."""
+    with ForkServer({**os.environ, "NUMBA_NUM_THREADS": "1"}) as server:
+        yield server
+
+
+#: One case of each mutation, over every input and several readers.
+EVERY_MUTATION = [
+    ("S.btf.zarr", 0, "truncate", 0.5, 1),
+    ("v.btfc", 1, "flip", 0.3, 0),
+    ("m.qmap.npz", 0, "delete", 0.0, 0),
+    ("v.btfc", 2, "empty", 0.0, 2),
+    ("S.btf.zarr", 3, "folder", 0.0, 0),
+    ("v.btfc", 0, "devzero", 0.0, 1),
+    ("S.btf.zarr", 1, "fifo", 0.0, 0),
+    ("m.qmap.npz", 0, "outside", 0.0, 0),
+    ("v.btfc", 3, "nest", 0.0, 2),
+]
+assert sorted(how for _, _, how, _, _ in EVERY_MUTATION) == sorted(MUTATIONS)
+
+
+def _every_mutation(test):
+    for data, member, how, at, reader in reversed(EVERY_MUTATION):
+        test = example(data=data, member=member, how=how, at=at, reader=reader)(test)
+    return test
 
 
 @pytest.mark.filterwarnings("ignore")
@@ -424,7 +412,8 @@ def _limits() -> None:
     at=st.floats(0.0, 0.999),
     reader=st.integers(0, 10),
 )
-def test_mutated_data_is_an_error_not_a_result(inputs, data, member, how, at, reader):
+@_every_mutation
+def test_mutated_data_is_an_error_not_a_result(inputs, children, data, member, how, at, reader):
     with _sandbox(inputs) as d:
         members = _members(d / data)
         rel = members[member % len(members)]
@@ -432,19 +421,8 @@ def test_mutated_data_is_an_error_not_a_result(inputs, data, member, how, at, re
         certain = _mutate(target, how, at)
         argv = READERS[data][reader % len(READERS[data])]
         before = _snapshot(d)
-        env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
-        try:
-            run = subprocess.run(
-                [sys.executable, "-m", "btfquilt", *argv],
-                cwd=d,
-                capture_output=True,
-                text=True,
-                timeout=CASE_SECONDS,
-                preexec_fn=_limits,
-                stdin=subprocess.DEVNULL,
-                env=env,
-            )
-        except subprocess.TimeoutExpired:
+        run = children.run(argv, d, CASE_SECONDS, CASE_MEMORY)
+        if run.returncode is None:
             pytest.fail(f"{data}/{rel} {how}: {argv} still running after {CASE_SECONDS} s")
         after = _snapshot(d)
         OUTCOMES[f"mutated {how} exit {run.returncode}"] += 1

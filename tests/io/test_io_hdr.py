@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from iowriters import SRGB_TO_XYZ, hdr_bytes, rgbe_decoded
+from tolerances import assert_close
 
 from btfquilt.errors import BtfquiltError
 from btfquilt.io._hdr import decode_hdr
@@ -27,22 +28,21 @@ def test_decode(picture: np.ndarray, rle: bool, orientation: str) -> None:
     data = hdr_bytes(picture, rle=rle, orientation=orientation)
     got, xyz = decode_hdr(data, "t.hdr")
     assert not xyz and got.shape == picture.shape and got.dtype == np.float32
-    np.testing.assert_allclose(got, rgbe_decoded(picture), rtol=1e-6)
+    assert_close(got, rgbe_decoded(picture), "float32_rounded")
     assert got[0, 0, 0] > 900  # the marker stays top left
     assert open_image(data, "t.hdr").size == (12, 20)
 
 
 def test_exposure_divided_out(picture: np.ndarray) -> None:
     got, _ = decode_hdr(hdr_bytes(picture, exposure=4.0), "t.hdr")
-    np.testing.assert_allclose(got, rgbe_decoded(picture * 4.0) / 4.0, rtol=1e-6)
+    assert_close(got, rgbe_decoded(picture * 4.0) / 4.0, "float32_rounded")
 
 
 def test_xyze_becomes_linear_srgb(picture: np.ndarray) -> None:
     xyz = picture @ SRGB_TO_XYZ.T
     img = open_image(hdr_bytes(xyz, xyze=True), "t.hdr")
     got = img.decode()
-    np.testing.assert_allclose(got, rgbe_decoded(xyz) @ np.linalg.inv(SRGB_TO_XYZ).T, rtol=1e-4,
-                               atol=1e-5)  # fmt: skip
+    assert_close(got, rgbe_decoded(xyz) @ np.linalg.inv(SRGB_TO_XYZ).T, "xyz_to_srgb")
 
 
 def test_old_style_run_markers() -> None:
@@ -50,8 +50,8 @@ def test_old_style_run_markers() -> None:
     px = bytes([128, 64, 32, 129]) + bytes([1, 1, 1, 4]) + bytes([10, 20, 30, 128])
     got, _ = decode_hdr(head + px, "t.hdr")
     first = (np.array([128, 64, 32]) + 0.5) * 2.0 ** (129 - 136)
-    np.testing.assert_allclose(got[0, :5], np.tile(first, (5, 1)), rtol=1e-6)
-    np.testing.assert_allclose(got[0, 5], (np.array([10, 20, 30]) + 0.5) / 256, rtol=1e-6)
+    assert_close(got[0, :5], np.tile(first, (5, 1)), "float32_rounded")
+    assert_close(got[0, 5], (np.array([10, 20, 30]) + 0.5) / 256, "float32_rounded")
 
 
 @pytest.mark.parametrize(

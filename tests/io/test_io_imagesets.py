@@ -24,7 +24,7 @@ from iowriters import (
     write_members,
 )
 from PIL import Image
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt import io as bio
 from btfquilt.directions import ubo2003
@@ -61,8 +61,8 @@ def test_bonn_variants_round_trip(
     assert bio.detect(target) in ("ubo2003", "utia")
     assert btf.shape == (NV, NL, H, W, 3) and btf.is_lazy
     got = btf.read()
-    np.testing.assert_allclose(got, srgb_decode(px), **TOL["float32"])  # sRGB decoded, exactly
-    assert np.all(got[:, :, 0, :, 0] == pytest.approx(1.0))  # the marked row stays on top
+    assert_close(got, srgb_decode(px), "float32")  # sRGB decoded, exactly
+    assert_close(got[:, :, 0, :, 0], 1.0, "float32")  # the marked row stays on top
     theta, phi = btf.views.degrees()
     assert (theta, phi) == ([0, 30, 30, 30], [0, 0, 120, 240])
     assert btf.lights == btf.views
@@ -76,7 +76,7 @@ def test_views_and_lights_sorted_by_theta_phi(tmp_path: Path) -> None:
     assert btf.views.degrees() == ([0, 30, 30], [0, 0, 240])
     assert btf.lights.degrees() == ([0, 15, 15], [0, 60, 300])
     # view (30, 0) is the writer's third, light (15, 60) its second
-    np.testing.assert_allclose(btf.read(1, 1), srgb_decode(px[2, 1]), **TOL["float32"])
+    assert_close(btf.read(1, 1), srgb_decode(px[2, 1]), "float32")
 
 
 def test_full_ubo2003_set_is_named_and_ordered(tmp_path: Path) -> None:
@@ -92,8 +92,8 @@ def test_full_ubo2003_set_is_named_and_ordered(tmp_path: Path) -> None:
     assert btf.views.name == btf.lights.name == "ubo2003"
     assert btf.views == ubo2003()
     img = btf.read(40, slice(None), 0, 0)  # view 40, every light, texel (0, 0)
-    np.testing.assert_allclose(img[:, 0], srgb_decode(np.full(81, 40)), **TOL["float32"])
-    np.testing.assert_allclose(img[:, 1], srgb_decode(np.arange(81)), **TOL["float32"])
+    assert_close(img[:, 0], srgb_decode(np.full(81, 40)), "float32")
+    assert_close(img[:, 1], srgb_decode(np.arange(81)), "float32")
 
 
 def test_jpeg_set(tmp_path: Path) -> None:
@@ -101,7 +101,7 @@ def test_jpeg_set(tmp_path: Path) -> None:
     smooth[...] = np.linspace(40, 200, 16, dtype=np.uint8)[None, None, :, None, None]
     write_image_set(tmp_path / "j.zip", SMALL_DIRS, SMALL_DIRS, smooth, ext="jpg", as_zip=True)
     got = bio.open(tmp_path / "j.zip").read()
-    np.testing.assert_allclose(got, srgb_decode(smooth), atol=0.02)  # JPEG is lossy
+    assert_close(got, srgb_decode(smooth), "jpeg")  # JPEG is lossy
     assert np.all(np.diff(got[..., 8, 1], axis=2) > 0)  # brighter down the rows: not flipped
 
 
@@ -112,7 +112,7 @@ def test_atrium_hdr(tmp_path: Path, rng) -> None:
     btf = bio.open(tmp_path / "a.zip")
     assert bio.detect(tmp_path / "a.zip") == "ubo2003"
     expect = np.stack([[rgbe_decoded(lin[i, j]) for j in range(NL)] for i in range(NV)])
-    np.testing.assert_allclose(btf.read(), expect, rtol=1e-6)
+    assert_close(btf.read(), expect, "float32_rounded")
     # RGBE's step is 1/256 of the pixel's largest component's power of two.
     err = np.abs(btf.read() - lin)
     assert np.all(err <= lin.max(axis=-1, keepdims=True) / 128)
@@ -136,7 +136,7 @@ def test_utia_exr_xyz_to_linear_srgb(tmp_path: Path, rng, channels: str) -> None
     root = _utia_exr_set(tmp_path, lin, channels)
     assert bio.detect(root) == "utia"
     got = bio.open(root).read()
-    np.testing.assert_allclose(got, lin, rtol=4e-3, atol=2e-3)  # half floats
+    assert_close(got, lin, "half_xyz")  # half floats
     assert np.all(got[:, :, 0, :, 0] > 3.9)
 
 
@@ -145,7 +145,7 @@ def test_utia_png(tmp_path: Path, px: np.ndarray) -> None:
     write_image_set(root, SMALL_DIRS, SMALL_DIRS, px, style="utia", subfolders=True)
     assert bio.detect(root) == "utia"
     btf = bio.open(root)
-    np.testing.assert_allclose(btf.read(), srgb_decode(px), **TOL["float32"])
+    assert_close(btf.read(), srgb_decode(px), "float32")
     assert btf.provenance["format"] == "utia"
 
 
@@ -158,7 +158,7 @@ def test_grey_and_palette_images_become_rgb(tmp_path: Path) -> None:
         members[angle_name(tl, pl, 0, 0, "space", "png")] = b.getvalue()
     write_members(tmp_path / "g", members, as_zip=False)
     got = bio.open(tmp_path / "g").read(0)
-    np.testing.assert_allclose(got[1], srgb_decode(np.full((3, 4, 3), 100)), **TOL["float32"])
+    assert_close(got[1], srgb_decode(np.full((3, 4, 3), 100)), "float32")
 
 
 # -- bad input ------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from iowriters import (
     write_image_set,
     write_table,
 )
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt import BTF
 from btfquilt import io as bio
@@ -77,9 +77,9 @@ def test_import_each_format(tmp_path: Path, sources, fmt: str, capsys) -> None:
     summary = json.loads(capsys.readouterr().out)
     assert summary["format"] == fmt and summary["shape"] == [NV, NL, H, W, 3]
     btf = open_btf(out)
-    np.testing.assert_allclose(btf.read(), want, **TOL["float32"])
+    assert_close(btf.read(), want, "float32")
     assert btf.provenance["format"] == fmt and btf.provenance["tool"] == "btfquilt import"
-    assert btf.views.degrees()[0] == pytest.approx([0, 30, 30, 30], abs=1e-5)
+    assert_close(btf.views.degrees()[0], [0, 30, 30, 30], "angles_deg")
     assert main(["preview", str(out), "-o", str(tmp_path / f"{fmt}.png")]) == 0
     assert not _leftovers(tmp_path)
 
@@ -90,7 +90,7 @@ def test_float16_crop_and_force(tmp_path: Path, sources) -> None:
     assert main(["import", str(src), "-o", str(out), "--crop", "2:5,1:7"]) == 0
     btf = open_btf(out)
     assert btf.shape == (NV, NL, 3, 6, 3) and str(btf.data.dtype) == "float16"
-    np.testing.assert_allclose(btf.read(), want[:, :, 2:5, 1:7], **TOL["float16"])
+    assert_close(btf.read(), want[:, :, 2:5, 1:7], "float16")
     assert btf.provenance["crop"] == [2, 5, 1, 7]
     assert main(["import", str(src), "-o", str(out)]) == 2  # exists: needs --force
     assert open_btf(out).shape[2:4] == (3, 6)
@@ -115,7 +115,7 @@ def test_resample_on_import(tmp_path: Path, sources) -> None:
     wv = weight_matrix(bio.open(src).views, btf.views)
     wl = weight_matrix(bio.open(src).lights, btf.lights)
     expect = np.einsum("av,bl,vlhwc->abhwc", wv, wl, want)
-    np.testing.assert_allclose(btf.read(), expect, rtol=2e-3, atol=1e-3)
+    assert_close(btf.read(), expect, "resampled_float16")
 
 
 def test_resample_is_barycentric() -> None:
@@ -124,25 +124,26 @@ def test_resample_is_barycentric() -> None:
     data = np.broadcast_to(value[:, :, None, None, None], (81, 81, 1, 1, 3))
     btf = BTF(data.astype(np.float32), src, src)
     same = bio.resample(btf, src)
-    np.testing.assert_allclose(same.read(), btf.read(), atol=1e-3)  # exact at the measured set
+    assert_close(same.read(), btf.read(), "float32_rounded")  # exact at the measured set
     mid = DirectionSet.from_degrees("mid", [7.5, 15], [0, 60])  # pole-(15, 0) midpoint; dir 2
     got = bio.resample(btf, mid, src).read()[:, :, 0, 0, 0]
-    np.testing.assert_allclose(got[0], 0.5 * value[0] + 0.5 * value[1], atol=0.05)
-    np.testing.assert_allclose(got[1], value[2], atol=1e-3)
+    assert_close(got[0], 0.5 * value[0] + 0.5 * value[1], "float32_rounded")
+    assert_close(got[1], value[2], "float32_rounded")
     w = weight_matrix(src, direction_set("uniform-40"))
-    assert np.allclose(w.sum(axis=1), 1) and np.all(w >= 0) and np.all((w > 0).sum(1) <= 3)
+    assert_close(w.sum(axis=1), 1, "float64")
+    assert np.all(w >= 0) and np.all((w > 0).sum(1) <= 3)
 
 
 def test_lazy_open_reads_like_the_import(tmp_path: Path, sources) -> None:
     src, want = sources["ubo2003"]
     btf = bio.open(src)
     assert btf.is_lazy and btf.shape == (NV, NL, H, W, 3)
-    np.testing.assert_allclose(btf.view(2), want[2], **TOL["float32"])
-    np.testing.assert_allclose(btf.light(1), want[:, 1], **TOL["float32"])
-    np.testing.assert_allclose(btf.tile(1, 4, 2, 6), want[:, :, 1:4, 2:6], **TOL["float32"])
+    assert_close(btf.view(2), want[2], "float32")
+    assert_close(btf.light(1), want[:, 1], "float32")
+    assert_close(btf.tile(1, 4, 2, 6), want[:, :, 1:4, 2:6], "float32")
     store = bio.import_btf(src, tmp_path / "s.btf.zarr", dtype="float32")
     cropped = bio.crop(bio.open(store.path), "1:4,2:6")  # a btfquilt store crops lazily too
-    np.testing.assert_allclose(cropped.read(), want[:, :, 1:4, 2:6], **TOL["float32"])
+    assert_close(cropped.read(), want[:, :, 1:4, 2:6], "float32")
 
 
 def test_failures_leave_no_output(tmp_path: Path, sources, capsys) -> None:
@@ -183,7 +184,7 @@ def test_output_must_not_replace_source(tmp_path: Path, sources, capsys) -> None
 
 
 def test_unknown_format_and_unrecognised_file(tmp_path: Path, sources, capsys) -> None:
-    assert main(["import", str(sources["utia"][0]), "-o", "x", "--format", "nope"]) == 2
+    assert main(["import", str(sources["utia"][0]), "-o", "x.btf.zarr", "--format", "nope"]) == 2
     assert "unknown format 'nope'" in capsys.readouterr().err
     junk = tmp_path / "junk.bin"
     junk.write_bytes(b"\x00\x01junk")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from iowriters import encode_image, exr_bytes, pattern, srgb_decode, write_members, write_table
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt import io as bio
 from btfquilt.errors import BtfquiltError
@@ -45,8 +45,8 @@ def test_round_trip_in_table_order(tmp_path: Path, kind: str, as_zip: bool) -> N
     assert btf.views.degrees() == ([65.5, 40.0, 0.0], [200.0, 90.0, 0.0])
     assert btf.lights.degrees() == ([0.0, 10.0], [0.0, 45.0])
     want = srgb_decode(px[::-1, ::-1])
-    np.testing.assert_allclose(btf.read(), want, **TOL["float32"])
-    assert np.all(btf.read()[:, :, 0, :, 0] == pytest.approx(1.0))  # top row on top
+    assert_close(btf.read(), want, "float32")
+    assert_close(btf.read()[:, :, 0, :, 0], 1.0, "float32")  # top row on top
 
 
 def test_table_file_as_argument(tmp_path: Path) -> None:
@@ -65,7 +65,7 @@ def test_exr_images_linear(tmp_path: Path, rng) -> None:
         rows.append((name, 0, 0, tv, 0))
     write_members(tmp_path, members, as_zip=False)
     write_table(tmp_path, rows, "json", name="shots")
-    np.testing.assert_allclose(bio.open(tmp_path / "shots.json").read(), lin, rtol=1e-6)
+    assert_close(bio.open(tmp_path / "shots.json").read(), lin, "float32_rounded")
 
 
 def _bad(tmp_path: Path, text: str, match: str, kind: str = "csv") -> None:

@@ -15,7 +15,7 @@ from iowriters import (
     radians,
     ubo2014_bytes,
 )
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt import io as bio
 from btfquilt.directions import ubo2014
@@ -44,12 +44,12 @@ def test_round_trip_values_and_orientation(tmp_path: Path, linear: np.ndarray) -
     btf = open_ubo2014(write(tmp_path / "m.btf", linear))
     assert btf.is_lazy and btf.shape == (NV, NL, H, W, 3)
     got = btf.read()
-    np.testing.assert_allclose(got, linear, **TOL["float32"])
-    assert np.all(got[:, :, 0, :, 0] == pytest.approx(2.0))  # the top row stays on top
+    assert_close(got, linear, "float32")
+    assert_close(got[:, :, 0, :, 0], 2.0, "float32")  # the top row stays on top
     assert np.all(got[:, :, 1:, :, 0] < 1.0)
     theta, phi = btf.views.degrees()
-    assert theta == pytest.approx([0.0, 30.0, 30.0, 30.0], abs=1e-5)
-    assert phi == pytest.approx([0.0, 0.0, 120.0, 240.0], abs=1e-5)
+    assert_close(theta, [0.0, 30.0, 30.0, 30.0], "angles_deg")
+    assert_close(phi, [0.0, 0.0, 120.0, 240.0], "angles_deg")
     assert btf.lights == btf.views
     assert btf.provenance["format"] == "ubo2014"
     assert btf.name == "m"
@@ -62,7 +62,7 @@ def test_light_index_is_view_times_lights_plus_light(tmp_path: Path) -> None:
     btf = open_ubo2014(write(tmp_path / "m.btf", img))
     for v in range(NV):
         for n in range(NL):
-            assert btf.read(v, n)[0, 0, 0] == pytest.approx(v * NL + n)
+            assert_close(btf.read(v, n)[0, 0, 0], v * NL + n, "float32")
 
 
 @pytest.mark.parametrize("scalar", [2, 4, 8])
@@ -74,8 +74,7 @@ def test_truncated_svd_in_each_scalar_size(tmp_path: Path, rng, scalar: int) -> 
     p.write_bytes(
         ubo2014_bytes(radians(SMALL_DIRS), radians(SMALL_DIRS), W, H, u, sxv, scalar=scalar)
     )
-    tol = TOL["float16"] if scalar == 2 else TOL["float32"]
-    np.testing.assert_allclose(open_ubo2014(p).read(), img, rtol=tol["rtol"] * 4, atol=1e-3)
+    assert_close(open_ubo2014(p).read(), img, "dfmf_half" if scalar == 2 else "dfmf")
 
 
 def _encode(rgb: np.ndarray, model: int, mean=None, matrix=None) -> np.ndarray:
@@ -113,7 +112,7 @@ def test_colour_models(tmp_path: Path, rng, linear: np.ndarray, model: int) -> N
         write(tmp_path / "m.btf", chans, color_model=model, mean=mean, matrix=matrix)
     )
     # BT.601's forward matrix and btflib's 5-digit inverse agree to about 1e-4.
-    np.testing.assert_allclose(btf.read(), linear, rtol=2e-4, atol=2e-4)
+    assert_close(btf.read(), linear, "bt601")
 
 
 @pytest.mark.parametrize("model", [9, 11, 12])
@@ -121,13 +120,13 @@ def test_log_models_in_the_dark(tmp_path: Path, rng, model: int) -> None:
     """Near black the offset of the logarithm (1e-5) matters: U = (U/Y) * (Y + eps)."""
     dark = rng.uniform(1e-5, 1e-4, size=(NV, NL, H, W, 3))
     btf = open_ubo2014(write(tmp_path / "d.btf", _encode(dark, model), color_model=model))
-    np.testing.assert_allclose(btf.read(), dark, rtol=5e-4, atol=1e-9)
+    assert_close(btf.read(), dark, "log_dark")
 
 
 def test_cosine_multiplied_in_when_not_in_the_file(tmp_path: Path, linear: np.ndarray) -> None:
     btf = open_ubo2014(write(tmp_path / "m.btf", linear, cosine=0))
     cos = np.cos(np.radians([t for t, _ in SMALL_DIRS]))
-    np.testing.assert_allclose(btf.read(), linear * cos[None, :, None, None, None], rtol=1e-5)
+    assert_close(btf.read(), linear * cos[None, :, None, None, None], "float32")
     assert btf.provenance["cosine"] == "multiplied in on import"
 
 
@@ -136,12 +135,12 @@ def test_header_versions(tmp_path: Path, linear: np.ndarray, version: int) -> No
     btf = open_ubo2014(write(tmp_path / "m.btf", linear, version=version))
     cos = np.cos(np.radians([0, 30, 30, 30]))[None, :, None, None, None]
     expect = linear if version > 1 else linear * cos  # version 1 has no flag: cosine not in
-    np.testing.assert_allclose(btf.read(), expect, rtol=1e-5)
+    assert_close(btf.read(), expect, "float32")
 
 
 def test_later_header_version_skips_unknown_fields(tmp_path: Path, linear: np.ndarray) -> None:
     p = write(tmp_path / "m.btf", linear, version=5, later_fields=b"\x07" * 12)
-    np.testing.assert_allclose(open_ubo2014(p).read(), linear, rtol=1e-5)
+    assert_close(open_ubo2014(p).read(), linear, "float32")
 
 
 def test_rotations_and_no_r_signature(tmp_path: Path, linear: np.ndarray) -> None:
@@ -157,7 +156,7 @@ def test_transposed_layout(tmp_path: Path, linear: np.ndarray) -> None:
     u, sxv = factor_exact(linear)
     p = tmp_path / "t.btf"
     p.write_bytes(ubo2014_bytes(radians(SMALL_DIRS), radians(SMALL_DIRS), W, H, sxv, u))
-    np.testing.assert_allclose(open_ubo2014(p).read(), linear, **TOL["float32"])
+    assert_close(open_ubo2014(p).read(), linear, "float32")
 
 
 def test_ubo2014_direction_set_is_named(tmp_path: Path) -> None:
@@ -183,7 +182,7 @@ def test_crop_reads_only_the_cropped_texels(tmp_path: Path, linear: np.ndarray) 
     p = tmp_path / "c.btf"
     p.write_bytes(ubo2014_bytes(radians(SMALL_DIRS), radians(SMALL_DIRS), W, H, u, sxv))
     btf = bio.crop(open_ubo2014(p), (1, 4, 2, 5))
-    np.testing.assert_allclose(btf.read(), linear[:, :, rows, cols], **TOL["float32"])
+    assert_close(btf.read(), linear[:, :, rows, cols], "float32")
     with pytest.raises(BtfquiltError, match="non-finite"):
         open_ubo2014(p).read(0, 0)
 
@@ -198,7 +197,7 @@ def test_lazy_indexing_matches_numpy(tmp_path: Path, linear: np.ndarray) -> None
         (Ellipsis, 2),
         (2, Ellipsis, slice(0, 1)),
     ]:
-        np.testing.assert_allclose(data[key], ref[key], **TOL["float32"])
+        assert_close(data[key], ref[key], "float32")
 
 
 # -- bad input ------------------------------------------------------------------------------------

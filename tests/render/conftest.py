@@ -1,32 +1,7 @@
-"""Fixtures of the render tests: one headless GL context (EGL) for the session."""
+"""Fixtures of the render tests: a patchwork map, the beetle's render materials on it (the GL
+context, the beetle, its models and its dense store are the suite's, in tests/conftest.py)."""
 
 import pytest
-
-from btfquilt.render.context import shared_context
-
-
-@pytest.fixture(scope="session")
-def gl_ctx():
-    """The shared standalone OpenGL context (EGL; Mesa llvmpipe without a GPU)."""
-    return shared_context()
-
-
-@pytest.fixture(scope="session")
-def beetle16():
-    """The built-in beetle, 16x16 texels at the 81 x 81 UBO2003 directions (dense, in memory)."""
-    from btfquilt.directions import ubo2003
-    from btfquilt.sample import sample_material
-
-    return sample_material("beetle", 16, ubo2003(), progress=False, supersample=1)
-
-
-@pytest.fixture(scope="session")
-def models(beetle16):
-    """The beetle compressed with the paper's preset (per view sample) and ``balanced``
-    (texel PCA): the two decode forms of the shaders."""
-    from btfquilt.compress import compress, preset
-
-    return {p: compress(beetle16, preset(p), progress=False) for p in ("paper", "balanced")}
 
 
 @pytest.fixture(scope="session")
@@ -35,7 +10,7 @@ def qmap():
     and seams everywhere, independent of how the synthesis places patches."""
     import numpy as np
 
-    from btfquilt.synth.quilting_map import QuiltingMap
+    from btfquilt.quilting_map import QuiltingMap
 
     rng = np.random.default_rng(3)
     idx = np.empty((32, 32, 2), np.uint16)
@@ -56,9 +31,3 @@ def materials(models, qmap, beetle16):
     out = {p: RenderMaterial.build(m, qmap) for p, m in models.items()}
     out["dense"] = RenderMaterial.dense(beetle16, qmap)
     return out
-
-
-@pytest.fixture(scope="session")
-def dense_store(beetle16, tmp_path_factory):
-    """The beetle's dense sample as a store, ``beetle.btf.zarr``."""
-    return beetle16.save(tmp_path_factory.mktemp("dense") / "beetle.btf.zarr")

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt.errors import BtfquiltError
 from btfquilt.render.camera import (
@@ -16,8 +16,6 @@ from btfquilt.render.camera import (
     perspective,
 )
 
-F64 = TOL["float64"]
-
 
 def _apply(m, p):
     h = m @ np.append(np.asarray(p, dtype=np.float64), 1.0)
@@ -25,31 +23,31 @@ def _apply(m, p):
 
 
 def test_look_at_identity():
-    np.testing.assert_allclose(look_at((0, 0, 0), (0, 0, -1)), np.eye(4), **F64)
+    assert_close(look_at((0, 0, 0), (0, 0, -1)), np.eye(4), "float64")
 
 
 def test_look_at_maps_the_target_in_front():
     eye, target = np.array([1.0, 2.0, 3.0]), np.array([-0.5, 0.25, 0.0])
     v = look_at(eye, target, up=(0, 1, 0))
-    np.testing.assert_allclose(_apply(v, eye), 0.0, atol=1e-12)
-    np.testing.assert_allclose(_apply(v, target), [0, 0, -np.linalg.norm(target - eye)], atol=1e-12)
+    assert_close(_apply(v, eye), 0.0, "geometry")
+    assert_close(_apply(v, target), [0, 0, -np.linalg.norm(target - eye)], "geometry")
     r = v[:3, :3]
-    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
-    assert np.linalg.det(r) == pytest.approx(1.0)  # right-handed, no mirror
+    assert_close(r @ r.T, np.eye(3), "geometry")
+    assert_close(np.linalg.det(r), 1.0, "float64")  # right-handed, no mirror
     # world up appears up, and world +x of a camera on +z looking at the origin is to the right
     assert (r @ [0, 1, 0])[1] > 0
     v2 = look_at((0, 0, 5), (0, 0, 0))
-    np.testing.assert_allclose(v2[:3, :3] @ [1, 0, 0], [1, 0, 0], atol=1e-12)
+    assert_close(v2[:3, :3] @ [1, 0, 0], [1, 0, 0], "geometry")
 
 
 def test_perspective_maps_near_and_far():
     near, far, fov, aspect = 0.1, 50.0, 60.0, 1.5
     p = perspective(fov, aspect, near, far)
-    assert _apply(p, (0, 0, -near))[2] == pytest.approx(-1.0)
-    assert _apply(p, (0, 0, -far))[2] == pytest.approx(1.0)
+    assert_close(_apply(p, (0, 0, -near))[2], -1.0, "float64")
+    assert_close(_apply(p, (0, 0, -far))[2], 1.0, "float64")
     y = np.tan(np.radians(fov / 2))  # the top of the frustum at distance 1
-    np.testing.assert_allclose(_apply(p, (0, y, -1)), [0, 1, _apply(p, (0, 0, -1))[2]], atol=1e-12)
-    assert _apply(p, (y * aspect, 0, -1))[0] == pytest.approx(1.0)
+    assert_close(_apply(p, (0, y, -1)), [0, 1, _apply(p, (0, 0, -1))[2]], "geometry")
+    assert_close(_apply(p, (y * aspect, 0, -1))[0], 1.0, "float64")
     # a point at the near plane behind the camera has w < 0 (clipped)
     assert (p @ [0, 0, 1, 1])[3] < 0
 
@@ -66,21 +64,21 @@ def test_gl_bytes_are_column_major():
 
 def test_orbit_geometry():
     c = Camera.orbit(0, 0, 3)
-    np.testing.assert_allclose(c.eye, [0, 0, 3], atol=1e-12)
-    np.testing.assert_allclose(c.view_matrix(), look_at((0, 0, 3), (0, 0, 0)), **F64)
-    np.testing.assert_allclose(Camera.orbit(90, 0, 2).eye, [2, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(Camera.orbit(-90, 0, 2).eye, [-2, 0, 0], atol=1e-12)
+    assert_close(c.eye, [0, 0, 3], "geometry")
+    assert_close(c.view_matrix(), look_at((0, 0, 3), (0, 0, 0)), "float64")
+    assert_close(Camera.orbit(90, 0, 2).eye, [2, 0, 0], "geometry")
+    assert_close(Camera.orbit(-90, 0, 2).eye, [-2, 0, 0], "geometry")
     c = Camera.orbit(30, 45, 4, target=(1, 2, 3), fov_y=25)
     eye, target = np.array(c.eye), np.array(c.target)
-    assert np.linalg.norm(eye - target) == pytest.approx(4.0)
+    assert_close(np.linalg.norm(eye - target), 4.0, "float64")
     d = (eye - target) / 4
-    assert np.degrees(np.arcsin(d[1])) == pytest.approx(45.0)
-    assert np.degrees(np.arctan2(d[0], d[2])) == pytest.approx(30.0)
+    assert_close(np.degrees(np.arcsin(d[1])), 45.0, "float64")
+    assert_close(np.degrees(np.arctan2(d[0], d[2])), 30.0, "float64")
     assert c.fov_y == 25.0
     vp = c.view_projection(16 / 9)
-    np.testing.assert_allclose(vp, c.projection_matrix(16 / 9) @ c.view_matrix(), **F64)
+    assert_close(vp, c.projection_matrix(16 / 9) @ c.view_matrix(), "float64")
     ndc = _apply(vp, target)
-    np.testing.assert_allclose(ndc[:2], 0.0, atol=1e-12)
+    assert_close(ndc[:2], 0.0, "geometry")
     assert -1 < ndc[2] < 1
     assert isinstance(hash(c), int) and c == Camera.orbit(30, 45, 4, target=(1, 2, 3), fov_y=25)
 
@@ -125,7 +123,7 @@ def test_parse_camera_errors(spec):
 def test_point_light():
     light = PointLight((1, 2, 3))
     assert light.intensity == 1.0 and light.color == (1.0, 1.0, 1.0)
-    np.testing.assert_allclose(PointLight((0, 0, 0), 2.0, (1, 0.5, 0)).radiant, [2, 1, 0])
+    assert_close(PointLight((0, 0, 0), 2.0, (1, 0.5, 0)).radiant, [2, 1, 0], "float64")
     with pytest.raises(BtfquiltError, match=r"^light: intensity"):
         PointLight((0, 0, 0), -1.0)
     with pytest.raises(BtfquiltError, match=r"^light: color"):
@@ -135,10 +133,10 @@ def test_point_light():
 
 
 def test_parse_light():
-    assert parse_light("1,2,3") == PointLight((1, 2, 3))
+    assert parse_light("1,2,3") == PointLight((1, 2, 3), 14.0)  # irradiance 1 at the origin
     assert parse_light("1,2,3:5") == PointLight((1, 2, 3), 5.0)
     assert parse_light("1,2,3:5:1,0.5,0.2") == PointLight((1, 2, 3), 5.0, (1, 0.5, 0.2))
-    assert parse_light("1,2,3:1,0,0") == PointLight((1, 2, 3), 1.0, (1, 0, 0))
+    assert parse_light("1,2,3:1,0,0") == PointLight((1, 2, 3), 14.0, (1, 0, 0))
 
 
 @pytest.mark.parametrize(
@@ -151,10 +149,10 @@ def test_parse_light_errors(spec):
 
 
 def test_orbit_light():
-    np.testing.assert_allclose(orbit_light(0.0, 2.0, 1.5), [0, 1.5, 2], atol=1e-12)
-    np.testing.assert_allclose(orbit_light(0.25, 2.0, 1.5), [2, 1.5, 0], atol=1e-12)
+    assert_close(orbit_light(0.0, 2.0, 1.5), [0, 1.5, 2], "geometry")
+    assert_close(orbit_light(0.25, 2.0, 1.5), [2, 1.5, 0], "geometry")
     path = orbit_light(np.linspace(0, 1, 9), 3.0, -1.0)
     assert path.shape == (9, 3)
-    np.testing.assert_allclose(np.hypot(path[:, 0], path[:, 2]), 3.0, **F64)
-    np.testing.assert_allclose(path[:, 1], -1.0)
-    np.testing.assert_allclose(path[0], path[-1], atol=1e-12)
+    assert_close(np.hypot(path[:, 0], path[:, 2]), 3.0, "float64")
+    assert_close(path[:, 1], -1.0, "float64")
+    assert_close(path[0], path[-1], "geometry")

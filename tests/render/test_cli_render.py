@@ -25,7 +25,7 @@ def qmap_file(qmap, bundle, tmp_path_factory):
     """The patchwork map, named as made from the bundle's material (its sample hash), which
     `render --qmap` checks."""
     from btfquilt.compress import load_bundle
-    from btfquilt.synth.quilting_map import QuiltingMap, sample_hash
+    from btfquilt.quilting_map import QuiltingMap, sample_hash
 
     mine = {**qmap.meta, "sample_hash": sample_hash(np.asarray(load_bundle(bundle).coefficients))}
     made = QuiltingMap(qmap.indices, qmap.patch_ids, mine)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
+from tolerances import assert_close
 
 from btfquilt.errors import BtfquiltError
 from btfquilt.render import mesh as M
@@ -58,10 +59,10 @@ def test_builtin_arrays(mesh):
     assert mesh.validate() is mesh
     # every vertex is used
     assert np.array_equal(np.unique(mesh.indices), np.arange(n))
-    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-5)
+    assert_close(np.linalg.norm(mesh.normals, axis=1), 1.0, "float32_unit")
     t = mesh.tangents[:, :3]
-    np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0, atol=1e-5)
-    np.testing.assert_allclose(np.einsum("ij,ij->i", t, mesh.normals), 0.0, atol=1e-5)
+    assert_close(np.linalg.norm(t, axis=1), 1.0, "float32_unit")
+    assert_close(np.einsum("ij,ij->i", t, mesh.normals), 0.0, "float32_unit")
     assert set(np.unique(mesh.tangents[:, 3])) <= {-1.0, 1.0}
     buf = mesh.interleaved()
     assert buf.shape == (n, 12) and buf.dtype == np.float32 and buf.flags.c_contiguous
@@ -94,32 +95,32 @@ def test_tangent_follows_the_uv_orientation(mesh):
 def test_plane_convention():
     m = M.plane(size=3.0, segments=2)
     lo, hi = m.bounds()
-    np.testing.assert_allclose(lo, [-1.5, 0.0, -1.5])
-    np.testing.assert_allclose(hi, [1.5, 0.0, 1.5])
+    np.testing.assert_array_equal(lo, [-1.5, 0.0, -1.5])
+    np.testing.assert_array_equal(hi, [1.5, 0.0, 1.5])
     np.testing.assert_array_equal(m.normals, np.tile([0, 1, 0], (m.n_vertices, 1)))
     np.testing.assert_array_equal(m.tangents, np.tile([1, 0, 0, 1], (m.n_vertices, 1)))
     # u grows with x, v with -z (away from a viewer at +z), covering [0, 1] once
-    np.testing.assert_allclose(m.uvs[:, 0], m.positions[:, 0] / 3.0 + 0.5, atol=1e-6)
-    np.testing.assert_allclose(m.uvs[:, 1], 0.5 - m.positions[:, 2] / 3.0, atol=1e-6)
+    assert_close(m.uvs[:, 0], m.positions[:, 0] / 3.0 + 0.5, "float32_unit")
+    assert_close(m.uvs[:, 1], 0.5 - m.positions[:, 2] / 3.0, "float32_unit")
     dpdu, dpdv = _uv_derivatives(m)
-    np.testing.assert_allclose(dpdu, np.tile([3.0, 0, 0], (len(dpdu), 1)), atol=1e-5)
-    np.testing.assert_allclose(dpdv, np.tile([0, 0, -3.0], (len(dpdv), 1)), atol=1e-5)
+    assert_close(dpdu, np.tile([3.0, 0, 0], (len(dpdu), 1)), "float32_unit")
+    assert_close(dpdv, np.tile([0, 0, -3.0], (len(dpdv), 1)), "float32_unit")
 
 
 def test_sphere_closed_and_outward():
     m = M.sphere(radius=2.0, rows=32, cols=64)
     tm = _merged(m)
     assert tm.is_watertight and tm.is_winding_consistent
-    assert tm.volume == pytest.approx(4 / 3 * np.pi * 8.0, rel=0.01)  # > 0: outward
+    assert_close(tm.volume, 4 / 3 * np.pi * 8.0, "sphere_volume")  # > 0: outward
     centroid = m.positions.mean(axis=0)
     assert np.einsum("ij,ij->i", m.normals, m.positions - centroid).mean() > 0
-    np.testing.assert_allclose(m.normals, m.positions / 2.0, atol=1e-5)
-    np.testing.assert_allclose(np.linalg.norm(m.positions, axis=1), 2.0, rtol=1e-6)
+    assert_close(m.normals, m.positions / 2.0, "float32_unit")
+    assert_close(np.linalg.norm(m.positions, axis=1), 2.0, "float32_unit", scale=2.0)
     # u = 1/2 faces +z, the seam is at -z; v runs from the south pole to the north pole
     front = np.argmax(m.positions[:, 2])
-    assert m.uvs[front, 0] == pytest.approx(0.5)
-    assert m.uvs[np.argmax(m.positions[:, 1]), 1] == pytest.approx(1.0)
-    assert m.uvs[np.argmin(m.positions[:, 1]), 1] == pytest.approx(0.0)
+    assert m.uvs[front, 0] == 0.5
+    assert m.uvs[np.argmax(m.positions[:, 1]), 1] == 1.0
+    assert m.uvs[np.argmin(m.positions[:, 1]), 1] == 0.0
     assert m.uvs[:, 0].min() == 0.0 and m.uvs[:, 0].max() == 1.0
 
 
@@ -152,7 +153,7 @@ def test_generated_frames_match_the_analytic_ones():
         group = group.reshape(-1)
         for g in np.flatnonzero(np.bincount(group) > 1)[:50]:
             same = n[group == g]
-            np.testing.assert_allclose(same, np.broadcast_to(same[0], same.shape), atol=1e-6)
+            assert_close(same, np.broadcast_to(same[0], same.shape), "float32_unit")
 
 
 def test_generated_tangent_handedness_for_mirrored_uvs():
@@ -160,7 +161,7 @@ def test_generated_tangent_handedness_for_mirrored_uvs():
     mirrored_uv = m.uvs.copy()
     mirrored_uv[:, 1] = 1.0 - mirrored_uv[:, 1]  # v now runs along +z
     t = M.generate_tangents(m.positions, m.normals, mirrored_uv, m.indices)
-    np.testing.assert_allclose(t[:, :3], np.tile([1, 0, 0], (m.n_vertices, 1)), atol=1e-6)
+    assert_close(t[:, :3], np.tile([1, 0, 0], (m.n_vertices, 1)), "float32_unit")
     np.testing.assert_array_equal(t[:, 3], -1.0)
 
 
@@ -182,9 +183,9 @@ def test_round_trip_through_files(tmp_path, suffix):
     assert r.name == "knot"
     assert r.n_vertices == m.n_vertices and r.n_triangles == m.n_triangles
     a, b = _sorted(m), _sorted(r)
-    np.testing.assert_allclose(r.positions[b], m.positions[a], atol=1e-5)
-    np.testing.assert_allclose(r.normals[b], m.normals[a], atol=1e-4)
-    np.testing.assert_allclose(r.uvs[b], m.uvs[a], atol=1e-5)
+    assert_close(r.positions[b], m.positions[a], "float32_unit")
+    assert_close(r.normals[b], m.normals[a], "float32_unit")
+    assert_close(r.uvs[b], m.uvs[a], "float32_unit")
     assert (np.einsum("ij,ij->i", r.tangents[b, :3], m.tangents[a, :3]) > 0.99).all()
     np.testing.assert_array_equal(r.tangents[b, 3], m.tangents[a, 3])
     assert M.get_mesh(str(path)).n_triangles == m.n_triangles
@@ -268,7 +269,7 @@ def test_file_errors(tmp_path):
     nan.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
     with pytest.raises(BtfquiltError, match=r"nan.obj: positions: contains NaN"):
         M.load_mesh(nan)
-    with pytest.raises(BtfquiltError, match="expected 'file' or 'box'"):
+    with pytest.raises(BtfquiltError, match="expected 'file', 'box' or 'auto'"):
         M.load_mesh(nan, uv="sphere")  # type: ignore[arg-type]
 
 

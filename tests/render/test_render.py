@@ -3,6 +3,7 @@ the dense BTF, lights, filtering through the Quilting Map, golden images."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,34 +11,27 @@ import pytest
 from PIL import Image
 from tolerances import (
     DENSE_FACE_TABLE_REL_RMS,
-    GL_VS_CPU,
+    FLOAT16_REL_RMS,
     GL_VS_CPU_TABLE8,
     GOLDEN_MEAN,
     GOLDEN_P99,
     LIGHT_TABLE_REL_RMS,
-    TOL,
+    assert_close,
 )
 
 from btfquilt.errors import BtfquiltError
+from btfquilt.quilting_map import QuiltingMap
 from btfquilt.render import reference
 from btfquilt.render.camera import Camera, PointLight
-from btfquilt.render.context import check_gl_error
 from btfquilt.render.material import DENSE_MAX_BYTES, RenderMaterial, dense_layout
 from btfquilt.render.mesh import plane, torus_knot
 from btfquilt.render.renderer import Renderer
-from btfquilt.synth.quilting_map import QuiltingMap
 
 GOLDEN = Path(__file__).parent / "golden"
+#: Set to 1 to write the golden images anew (``make golden``) instead of comparing with them.
+UPDATE_GOLDEN = os.environ.get("BTFQUILT_UPDATE_GOLDEN") == "1"
 CAMERA = Camera.orbit(20.0, 50.0, 2.6)
 LIGHT = PointLight((0.5, 1.5, 0.8), 3.0)
-
-
-@pytest.fixture(autouse=True)
-def gl_clean(gl_ctx):
-    """GL error state is clear before and after every test."""
-    check_gl_error(gl_ctx, "before the test")
-    yield
-    check_gl_error(gl_ctx, "after the test")
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +68,7 @@ def test_gl_matches_the_cpu_reference(renderers, form, filter):
         assert np.sqrt(np.mean(d**2) / np.mean(cpu**2)) < GL_VS_CPU_TABLE8["rel_rms"]
         assert np.abs(d).max() < GL_VS_CPU_TABLE8["rel_max"] * cpu.max()
     else:
-        np.testing.assert_allclose(gl, cpu, **GL_VS_CPU)
+        assert_close(gl, cpu, "gl_vs_cpu")
 
 
 def _same_faces(a, b):
@@ -102,7 +96,7 @@ def test_the_dense_form_is_the_dense_btf_at_the_fragment_inputs(renderers, beetl
     same = _same_faces(reference.view_weights(mat, view), beetle16.views.enclosing(view))
     same &= _same_faces(reference.light_weights(mat, light), beetle16.lights.enclosing(light))
     assert same.mean() > 0.8
-    np.testing.assert_allclose(gl[same], truth[same], **TOL["float16"])
+    assert_close(gl[same], truth[same], "float16")
 
 
 def test_the_dense_form_fits_webgl2_or_is_refused(beetle16, qmap):
@@ -128,13 +122,13 @@ def test_lights_add_up_and_follow_the_inverse_square_law(renderers):
     both = r.render(plane(), CAMERA, [a, b], output="linear")[..., :3]
     one = r.render(plane(), CAMERA, [a], output="linear")[..., :3]
     two = r.render(plane(), CAMERA, [b], output="linear")[..., :3]
-    np.testing.assert_allclose(both, one + two, **TOL["float32"])
+    assert_close(both, one + two, "float32")
     far = PointLight(np.array(a.position) * 2.0, 4.0)  # same direction, a quarter irradiance
     centre = r.render(plane(), Camera((0, 3, 0.01), (0, 0, 0)), [a], output="linear")
     centre_far = r.render(plane(), Camera((0, 3, 0.01), (0, 0, 0)), [far], output="linear")
     c = slice(46, 50)
     ratio = centre_far[c, c, :3].mean() / centre[c, c, :3].mean()
-    assert ratio == pytest.approx(0.5, rel=0.05)
+    assert_close(ratio, 0.5, "inverse_square")
 
 
 @pytest.mark.parametrize("form", ["paper", "balanced"])
@@ -149,7 +143,7 @@ def test_reference_matches_the_exact_decode(materials, models, rng, form):
     got = reference.evaluate(mat, data, view, light)
     want = model.evaluate(rows, cols, view, light)
     rel = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want**2))
-    assert rel < (LIGHT_TABLE_REL_RMS if form == "balanced" else TOL["float16"]["rtol"] * 5)
+    assert rel < (LIGHT_TABLE_REL_RMS if form == "balanced" else FLOAT16_REL_RMS)
 
 
 @pytest.mark.parametrize("form", ["paper", "balanced"])
@@ -202,11 +196,9 @@ def test_a_light_moving_to_grazing_darkens_and_moves_highlights_as_the_dense_btf
         corr = np.corrcoef(blur_gl.ravel(), blur_t.ravel())[0, 1]
         assert corr > 0.85
     assert np.all(np.diff(means) < 0) and np.all(np.diff(truths) < 0)  # darker at every step
-    # Within 0.15 of the mean at the top light down to 40 degrees; order-4 SH overshoots nearer
+    # Close to the mean at the top light down to 40 degrees; order-4 SH overshoots nearer
     # grazing (at the measured light theta 75: 0.0067 against 0.0036 on this sample).
-    np.testing.assert_allclose(
-        np.array(means[:3]) / means[0], np.array(truths[:3]) / truths[0], atol=0.15
-    )
+    assert_close(np.array(means[:3]) / means[0], np.array(truths[:3]) / truths[0], "grazing_mean")
 
 
 def test_back_faces_are_culled(renderers):
@@ -262,7 +254,7 @@ def test_a_tileable_map_wraps_like_an_explicit_tiling(gl_ctx, materials, qmap, m
     ):
         ia = a.render(plane(), top, [LIGHT], output="linear", filter="bilinear", uv_scale=2)
         ib = b.render(plane(), top, [LIGHT], output="linear", filter="bilinear")
-    np.testing.assert_allclose(ia, ib, **GL_VS_CPU)
+    assert_close(ia, ib, "gl_vs_cpu")
 
 
 def test_overlays_mark_the_map_and_its_seams(renderers):
@@ -294,9 +286,11 @@ def test_golden_torus_knot(gl_ctx, materials, form, tmp_path_factory):
             torus_knot(), Camera.orbit(30, 25, 4.0), [LIGHT], uv_scale=(8, 1), exposure=2
         )
     path = GOLDEN / f"torus-knot-{form}.png"
-    if not path.exists():  # first run writes the golden image; commit it
-        path.parent.mkdir(exist_ok=True)
+    if UPDATE_GOLDEN:
         Image.fromarray(img).save(path)
+        return
+    if not path.exists():
+        pytest.fail(f"no golden image {path}: write it with `make golden`, then review and commit")
     want = np.asarray(Image.open(path).convert("RGB"))
     diff = np.abs(img.astype(int) - want.astype(int))
     if diff.mean() > GOLDEN_MEAN or np.percentile(diff, 99) > GOLDEN_P99:
@@ -322,6 +316,6 @@ def test_a_view_stage_without_texel_stage_is_expanded_exactly(beetle16, rng, gl_
     got = reference.evaluate(mat, mat.sample_data[rows * 16 + cols], view, light)
     want = model.evaluate(rows, cols, view, light)
     rel = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want**2))
-    assert rel < TOL["float16"]["rtol"] * 5
+    assert rel < FLOAT16_REL_RMS
     with Renderer(mat, (32, 32), gl_ctx) as r:  # and it compiles and draws
         assert r.render(plane(), CAMERA, [LIGHT], output="linear")[..., :3].max() > 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 import pytest
-from tolerances import TOL
+from tolerances import assert_close
 
 from btfquilt.compress.basis import Basis
 from btfquilt.directions import hemisphere_to_square
@@ -118,13 +118,13 @@ def test_basis_matches_python(gl_ctx, materials, rng, kind, order):
     gl = out.transpose(1, 0, 2).reshape(len(d), -1)[:, :k]
     py = Basis(kind, order)(d)
     scale = np.abs(py).max()
-    np.testing.assert_allclose(gl, py, atol=TOL["float32"]["rtol"] * 10 * scale)
+    assert_close(gl, py, "glsl_basis", scale=scale)
 
 
 def test_hemisphere_to_square_matches_python(gl_ctx, materials, rng):
     d = _dirs(rng)
     out = Probe(gl_ctx, materials["paper"].defines)(1, d)[0, :, :2]
-    np.testing.assert_allclose(out, hemisphere_to_square(d), atol=1e-5)
+    assert_close(out, hemisphere_to_square(d), "glsl")
 
 
 def test_view_weights_match_the_reference(gl_ctx, materials, rng):
@@ -145,17 +145,15 @@ def test_view_weights_match_the_reference(gl_ctx, materials, rng):
     gl_idx, gl_w = out[0, :, :3].round().astype(int), out[1, :, :3]
     # Where a weight is 0 the index does not matter.
     np.testing.assert_array_equal(np.where(w > 1e-6, gl_idx, 0), np.where(w > 1e-6, idx, 0))
-    np.testing.assert_allclose(gl_w, w, atol=1e-5)
-    np.testing.assert_allclose(gl_w.sum(axis=1), 1.0, atol=1e-5)
+    assert_close(gl_w, w, "glsl")
+    assert_close(gl_w.sum(axis=1), 1.0, "glsl")
 
 
 def test_transfer_and_tonemap_match_the_reference(gl_ctx, materials, rng):
     x = np.vstack([rng.random((200, 3)) * 1.2, [[0, 0.04045, 0.0031308]]]).astype(np.float32)
     probe = Probe(gl_ctx, materials["balanced"].defines)
     lin = probe(3, x)[0, :, :3]
-    np.testing.assert_allclose(
-        lin, reference._decode_transfer(materials["balanced"], x), rtol=1e-5, atol=1e-6
-    )
+    assert_close(lin, reference._decode_transfer(materials["balanced"], x), "float32")
     for i, name in enumerate(reference.TONEMAPS):
         out = probe(4, x * 3, u_exposure=0.7, u_tonemap=i)[0, :, :3]
-        np.testing.assert_allclose(out, reference.display(x * 3, 0.7, name), atol=2e-6)
+        assert_close(out, reference.display(x * 3, 0.7, name), "glsl_display")

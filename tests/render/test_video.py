@@ -47,7 +47,7 @@ def test_write_and_read_back(tmp_path):
     meta, frames = _read(path)
     assert len(frames) == 10
     assert meta["codec"].startswith("h264") and meta["pix_fmt"].startswith("yuv420p")
-    assert meta["size"] == (32, 24) and meta["fps"] == pytest.approx(24)
+    assert meta["size"] == (32, 24) and meta["fps"] == 24
     # near-lossless: the last frame's colours come back
     assert abs(int(frames[-1][12, 4, 0]) - 180) < 8 and frames[-1][12, 4, 1] > 240
     assert _leftovers(tmp_path) == []

@@ -25,24 +25,20 @@ class Material:
 
 
 @pytest.fixture(scope="session")
-def material(tmp_path_factory) -> Material:
+def material(beetle16, models, dense_store, tmp_path_factory) -> Material:
     """The built-in beetle, 16x16 texels at the UBO2003 directions (the dense store),
     compressed with ``balanced`` (texel PCA) into a bundle, and a tileable 32x32 Quilting Map
     of 8x8 patches."""
-    from btfquilt.compress import compress, preset, save_bundle
-    from btfquilt.directions import ubo2003
-    from btfquilt.sample import sample_material
-    from btfquilt.synth.material import synthesize
+    from btfquilt.compress import save_bundle
+    from btfquilt.synth.btf_synthesis import synthesize
 
     out = tmp_path_factory.mktemp("material")
-    btf = sample_material("beetle", 16, ubo2003(), progress=False, supersample=1)
-    model = compress(btf, preset("balanced"), progress=False)
+    btf, model = beetle16, models["balanced"]
     metrics = {"psnr": PSNR, "input_bytes_dense_8bit": int(np.prod(btf.shape))}
     save_bundle(model, out / "beetle.btfc", extra={"metrics": metrics})
     qm, _ = synthesize(model, (32, 32), patch=8, overlap=2, seed=3, tileable=True)
     qm.save(out / "beetle.qmap.npz")
-    dense = btf.save(out / "beetle.btf.zarr")
-    return Material(out / "beetle.btfc", out / "beetle.qmap.npz", model, qm, btf, dense)
+    return Material(out / "beetle.btfc", out / "beetle.qmap.npz", model, qm, btf, dense_store)
 
 
 @pytest.fixture(scope="session")

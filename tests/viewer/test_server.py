@@ -179,7 +179,8 @@ def test_the_package_holds_what_the_renderer_uploads(material, package):
 def test_the_package_holds_the_dense_sample_as_the_renderer_uploads_it(material, package):
     doc = json.loads((package / "material.json").read_text())
     mat = RenderMaterial.dense(material.btf, material.qmap)
-    dense = doc["variants"]["dense"]
+    dense = json.loads((package / "dense.json").read_text())
+    assert doc["variants"]["dense"] == {"file": "dense.json", "info": dense["info"]}
     assert dense["defines"] == mat.defines and dense["info"]["form"] == "dense"
     for name, t in mat.textures.items():
         spec = dense["textures"][name]
@@ -227,6 +228,7 @@ def model_input(bundle):
     return json.loads((bundle / "manifest.json").read_text())["provenance"]["input"]
 
 
+@pytest.mark.filterwarnings("ignore:.*holds no Quilting Map:btfquilt.errors.BtfquiltWarning")
 def test_the_bundle_records_its_input_where_the_viewer_finds_it(
     material, other_stores, tmp_path, monkeypatch
 ):
@@ -286,9 +288,8 @@ def test_view_serves_until_ctrl_c(material, browser):
 
     env = {**os.environ, "DISPLAY": ""}
     cmd = [sys.executable, "-m", "btfquilt", "view", str(material.bundle), "--no-browser"]
-    proc = interruptible(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=env)  # fmt: skip
-    try:
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True, "env": env}
+    with interruptible(cmd, **pipes) as proc:
         line = proc.stdout.readline()
         m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
         assert m, (line, proc.stderr.read() if proc.poll() is not None else "")
@@ -306,12 +307,6 @@ def test_view_serves_until_ctrl_c(material, browser):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=10) == 0
         assert "stopped" in proc.stdout.read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-        proc.stderr.close()
     with pytest.raises(OSError):
         socket.create_connection(("127.0.0.1", int(m.group(1))), timeout=2).close()
 
@@ -325,8 +320,8 @@ def test_a_mesh_file_is_offered_as_the_custom_mesh(material, tmp_path):
     box = trimesh.creation.box()
     box.visual = trimesh.visual.TextureVisuals(uv=np.random.default_rng(0).random((8, 2)))
     box.export(path)
-    inputs = load_inputs(material.bundle, mesh=path)
+    inputs = load_inputs(material.bundle, material.qmap_path, mesh=path)
     assert inputs.initial_mesh == "custom" and list(inputs.meshes)[-1] == "custom"
-    assert inputs.qmap_source in ("identity", "bundle")
+    assert inputs.qmap_source == "file"
     with pytest.raises(BtfquiltError, match="neither a built-in"):
-        load_inputs(material.bundle, mesh="teapot")
+        load_inputs(material.bundle, material.qmap_path, mesh="teapot")

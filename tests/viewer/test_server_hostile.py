@@ -15,6 +15,7 @@ import sys
 import tempfile
 import threading
 import time
+import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -243,7 +244,7 @@ def test_view_removes_its_folder_when_stopped_while_building(material, tmp_path,
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     written = []
 
-    def write_and_stop(folder: Path, inputs) -> None:
+    def write_and_stop(folder: Path, inputs, **options) -> None:
         (folder / "u_coeffs.bin").write_bytes(b"x" * 1000)
         written.append(folder)
         raise Terminated(signal.SIGTERM)
@@ -279,6 +280,9 @@ def test_view_stops_and_removes_its_folder_on_ctrl_c_sigterm_and_sighup(material
         assert "http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() else "")
         serving = [p.name for p in tmp.iterdir()]  # the stale one is gone already
         assert len(serving) == 1 and serving[0].startswith(f"btfquilt-view-{HOST_TAG}-{proc.pid}-")
+        url = re.search(r"http://127\.0\.0\.1:\d+/", line)[0]
+        with urllib.request.urlopen(url + "package/material.json", timeout=30):
+            pass  # answered once the package is written
         assert (tmp / serving[0] / "material.json").is_file()
         proc.send_signal(sig)
         assert proc.wait(timeout=30) == 0, proc.stderr.read()  # the way to stop it

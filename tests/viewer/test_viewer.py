@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from tolerances import GOLDEN_MEAN, GOLDEN_P99
+from tolerances import GOLDEN_MEAN, GOLDEN_P99, assert_close
 
+from btfquilt.compress.config import compression_ratio, payload_bytes
 from btfquilt.errors import BtfquiltError
 from btfquilt.render.camera import Camera, PointLight
 from btfquilt.render.glsl import WEBGL2, shader_source
@@ -40,12 +41,10 @@ def js_lights(lights: list[PointLight]) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def renderers(material):
+def renderers(material, gl_ctx):
     """Headless renderers of the same material on the map and on the identity map, compressed
     and dense."""
-    from btfquilt.render.context import shared_context
-
-    ctx = shared_context()
+    ctx = gl_ctx
     dense = RenderMaterial.dense(material.btf, material.qmap)
     out = {
         "dense-map": Renderer(dense, SIZE, ctx),
@@ -70,12 +69,14 @@ def difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def reset(viewer, **s):
-    """A known state: the plane from above, one light, default settings, no panel."""
+    """A known state: the plane from above, one light, default settings, no panel, and no fill
+    light (the headless renderer has none)."""
     base = {
         "mesh": "plane",
         "camera": js_camera(TOP),
         "lights": js_lights([LIGHT]),
         "exposure": 1.0,
+        "fill": 0.0,
         "tonemap": "aces",
         "filter": "full",
         "overlay": "none",
@@ -208,7 +209,7 @@ def test_dragging_the_light_with_the_mouse_moves_the_highlight(viewer):
     page.mouse.move(240, y, steps=5)
     page.mouse.up(button="right")
     light = viewer.state()["lights"][0]["position"]
-    np.testing.assert_allclose(light, [0.0, 0.6, -1.5], atol=0.02)
+    assert_close(light, [0.0, 0.6, -1.5], "dragged_light")
     after = viewer.pixels()
     assert abs(brightness_angle(after) - 90) < 25
     # Where the light went the image brightened, where it left it darkened.
@@ -232,7 +233,7 @@ def test_dragging_a_light_handle_and_orbiting_the_camera(viewer):
     pos = np.array(viewer.state()["lights"][0]["position"])
     elevation = np.degrees(np.arcsin(pos[1] / np.linalg.norm(pos)))
     rise = elevation - np.degrees(np.arcsin(0.6 / np.linalg.norm(start)))
-    assert rise == pytest.approx(20, abs=1)
+    assert_close(rise, 20, "dragged_degrees")
     # A left drag on the canvas orbits the camera (the distance to the target is kept).
     eye0 = np.array(viewer.state(camera=js_camera(CAMERA))["camera"]["eye"])
     page.mouse.move(80, 150)
@@ -241,7 +242,7 @@ def test_dragging_a_light_handle_and_orbiting_the_camera(viewer):
     page.mouse.up()
     eye1 = np.array(viewer.state()["camera"]["eye"])
     assert np.linalg.norm(eye1 - eye0) > 0.1
-    assert np.linalg.norm(eye1) == pytest.approx(np.linalg.norm(eye0), rel=1e-6)
+    assert_close(np.linalg.norm(eye1), np.linalg.norm(eye0), "float64")
     page.mouse.move(80, 150)
     page.mouse.wheel(0, 300)  # zoom out
     far = np.linalg.norm(eye1) * 1.2
@@ -278,7 +279,8 @@ CONTROLS = {
 def test_every_control_changes_the_image(viewer, control):
     least = 0.5
     if control == "filter":  # magnified texels: nearest shows the blocks bilinear smooths
-        reset(viewer, panel=True, uvScale=1.0, camera=js_camera(Camera.orbit(10, 60, 0.6)))
+        reset(viewer, panel=True, uvScale=1.0, camera=js_camera(Camera.orbit(10, 60, 0.6)),
+              exposure=4.0)  # fmt: skip
         least = 0.2  # a difference at the texel edges only
     else:
         reset(viewer, panel=True, uvScale=4.0, camera=js_camera(Camera.orbit(10, 40, 3.0)))
@@ -343,7 +345,9 @@ def test_the_information_panel(viewer, material):
     assert "beetle" in text["name"] and "16×16" in text["name"]
     assert text["directions"] == "81 views × 81 lights"
     assert f"{PSNR:.2f} dB" in text["psnr"]
-    assert text["ratio"].split("×")[0].replace(".", "").isdigit()
+    cfg, shape = material.model.config, material.btf.shape
+    assert text["ratio"].startswith(f"{compression_ratio(shape, payload_bytes(cfg, shape))}:1 ")
+    assert "payload" in viewer.page.get_attribute("#info-ratio", "title")
     assert text["qmap"].startswith("32×32") and "file" in text["qmap"]
     assert "MiB" in text["gpu"] and text["size"] == f"{SIZE[0]}×{SIZE[1]}"
     viewer.page.check("#continuous")

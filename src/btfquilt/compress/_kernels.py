@@ -2,10 +2,10 @@
 conversion of half floats read from a store (with the transfer, in one table lookup) and the
 error sums of the metrics (fused, so no temporaries of the view's size are made).
 
-``math.pow`` costs tens of nanoseconds, too much for the 1.3e9 samples of a 256x256 UBO2003 BTF,
-so both transfer curves are tabulated over float32 bit patterns: the top 20 bits of a positive
-float32 (sign, exponent, 11 mantissa bits) index a node, and the low 12 bits interpolate linearly
-to the next node, which within one binade is linear in the value. The relative error of the
+``math.pow`` per sample is too slow for the 1.3e9 samples of a 256x256 UBO2003 BTF, so both
+transfer curves are tabulated over float32 bit patterns: the top 20 bits of a positive float32
+(sign, exponent, 11 mantissa bits) index a node, and the low 12 bits interpolate linearly to the
+next node, which within one binade is linear in the value. The relative error of the
 tabulated curve is below 1e-7 (the curvature over a step of 2^-11); values past the table's end
 (2^16) and negative ones take the exact formula.
 """
@@ -19,6 +19,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..color import srgb_inverse_transfer, srgb_transfer
+
 SHIFT = 12
 TOP = 0x47800000  # float32 bits of 65536.0
 
@@ -26,10 +28,7 @@ TOP = 0x47800000  # float32 bits of 65536.0
 def _table(fn: str) -> NDArray[np.float32]:
     bits = np.arange((TOP >> SHIFT) + 2, dtype=np.uint32) << SHIFT
     x = bits.view(np.float32).astype(np.float64)
-    if fn == "encode":
-        y = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    else:
-        y = np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+    y = srgb_transfer(x) if fn == "encode" else srgb_inverse_transfer(x)
     return y.astype(np.float32)
 
 
@@ -37,6 +36,8 @@ ENCODE = _table("encode")
 DECODE = _table("decode")
 
 
+# Scalar copies of :func:`btfquilt.color.srgb_transfer` and its inverse for the compiled loops
+# (numba cannot call numpy code on scalars); tests/test_color.py holds them to it.
 @numba.njit(cache=True, fastmath=True, inline="always")
 def _encode_exact(x: float) -> float:
     if x <= 0.0031308:
@@ -139,8 +140,8 @@ def from_half(src: np.ndarray, table: np.ndarray, out: np.ndarray) -> bool:  # p
 
 @numba.njit(cache=True, nogil=True)
 def half_to_float(bits: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
-    """``out = table[bits]`` for float16 bit patterns (n,) into float32 (measured a third to
-    two thirds of the time of numpy's conversion)."""
+    """``out = table[bits]`` for float16 bit patterns (n,) into float32 (faster than numpy's
+    conversion)."""
     for i in range(bits.shape[0]):
         out[i] = table[bits[i]]
 

@@ -49,7 +49,7 @@ def norm(l: int, m: int, area: float) -> float:
     return sqrt((2 * l + 1) / area * factorial(l - m) / factorial(l + m))
 
 
-def assemble(
+def stack_harmonics(
     q: dict[tuple[int, int], F64], c: list[F64], s: list[F64], order: int, area: float
 ) -> F64:
     """Stack ``K Q_l^m C_m`` terms into an (..., order**2) array in the index k = l (l + 1) + m."""

@@ -18,25 +18,28 @@ import math
 import os
 import stat
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._atomic import BUNDLE, atomic_dir, atomic_file, deferred_interrupt
+from .._atomic import BUNDLE, atomic_dir, atomic_file, deferred_interrupt, kind_of
 from ..directions import DirectionSet
 from ..errors import BtfquiltError
-from .codec import LUT_RESOLUTION
-from .config import CompressionConfig
+from ..quilting_map import QuiltingMap, sample_hash
+from .config import LUT_RESOLUTION, CompressionConfig
 from .model import CompressedBTF
 
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
+    "Bundle",
     "attach_quilting_map",
     "load_bundle",
     "load_quilting_map",
+    "open_bundle",
     "save_bundle",
 ]
 
@@ -48,20 +51,6 @@ SH_CONVENTION = (
     "real, orthonormal, index k = l*(l+1)+m, no Condon-Shortley phase "
     "(Y_1^-1 = +c*y, Y_1^0 = +c*z, Y_1^1 = +c*x); hsh: Gautron et al. 2004, same indexing"
 )
-
-
-def _texture(shape: tuple[int, ...], dtype: str) -> dict[str, Any]:
-    """How an array of shape (..., rows, cols, 4) is uploaded: a 2D texture array whose layers
-    are the leading axes flattened."""
-    fmt = {"float16": "RGBA16F", "float32": "RGBA32F", "uint8": "RGBA8", "uint16": "RGBA16UI"}
-    layers = int(np.prod(shape[:-3])) if len(shape) > 3 else 1
-    return {
-        "target": "TEXTURE_2D_ARRAY" if len(shape) > 3 else "TEXTURE_2D",
-        "internal_format": fmt[dtype],
-        "width": shape[-2],
-        "height": shape[-3],
-        "depth": layers,
-    }
 
 
 def _pack(x: NDArray[Any], channels: int) -> NDArray[Any]:
@@ -137,7 +126,6 @@ def manifest(model: CompressedBTF, arrays: dict[str, NDArray[Any]]) -> dict[str,
                 "dtype": str(a.dtype.name),
                 "shape": list(a.shape),
                 "byte_length": int(a.nbytes),
-                **({"texture": _texture(a.shape, a.dtype.name)} if a.ndim >= 3 else {}),
             }
             for name, a in arrays.items()
         },
@@ -282,7 +270,10 @@ def _manifest_of(path: Path) -> dict[str, Any]:
     """The bundle's manifest, checked to be one (its version is checked by the caller)."""
     mpath = path / "manifest.json"
     if not path.is_dir() or not os.path.lexists(mpath):
-        raise BtfquiltError("not a material bundle (no manifest.json)", path=path)
+        if not os.path.lexists(path):
+            raise BtfquiltError("no such file or folder", path=path)
+        what = kind_of(path) or ("a folder without manifest.json" if path.is_dir() else "a file")
+        raise BtfquiltError(f"{what}, expected a material bundle (.btfc)", path=path)
     if _member_size(mpath) > MAX_MANIFEST_BYTES:
         raise BtfquiltError("manifest larger than 16 MiB", path=mpath)
     with _open_member(mpath) as fh:
@@ -300,7 +291,35 @@ def _manifest_of(path: Path) -> dict[str, Any]:
     return man
 
 
-def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> CompressedBTF:
+@dataclass(frozen=True, eq=False)
+class Bundle:
+    """A bundle read once: its material (arrays memory-mapped) and its manifest, from which its
+    Quilting Map and ``extra`` are read on request."""
+
+    path: Path
+    model: CompressedBTF
+    manifest: dict[str, Any]
+    verify: bool = True
+
+    @property
+    def extra(self) -> dict[str, Any]:
+        """The manifest's ``extra`` (``metrics``: the compression report); {} when it has none."""
+        extra = self.manifest.get("extra")
+        return extra if isinstance(extra, dict) else {}
+
+    def quilting_map(self) -> QuiltingMap | None:
+        """The bundle's Quilting Map, validated as :func:`load_quilting_map` does; None when it
+        has none."""
+        return _quilting_map_of(self.path, self.manifest, self.model, self.verify)
+
+    @property
+    def holds_quilting_map(self) -> bool:
+        """Whether the bundle holds a Quilting Map (or its file), which storing another one
+        would replace."""
+        return _holds_quilting_map(self.path, self.manifest)
+
+
+def open_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Bundle:
     """Open a bundle, memory-mapping its arrays, after validating it (see the module docstring).
 
     Parameters
@@ -312,6 +331,16 @@ def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Compres
     """
     path = Path(path)
     man = _manifest_of(path)
+    return Bundle(path, _model_of(path, man, verify), man, verify)
+
+
+def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> CompressedBTF:
+    """The material of the bundle ``path``: :func:`open_bundle`'s model."""
+    return open_bundle(path, verify=verify).model
+
+
+def _model_of(path: Path, man: dict[str, Any], verify: bool) -> CompressedBTF:
+    """The material of the bundle ``path`` whose manifest is ``man``, validated."""
     mpath = path / "manifest.json"
     version = man.get("version")
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
@@ -416,22 +445,22 @@ def load_bundle(path: str | os.PathLike[str], *, verify: bool = True) -> Compres
 # -- the Quilting Map in the bundle -------------------------------------------------------------
 #
 # A synthesized texture for the renderer: ``quilting_map.bin``, (H_out, W_out, 2) uint16, the
-# sample (row, col) of each output texel (a TEXTURE_2D, RG16UI), described by the manifest's
-# ``quilting_map`` entry (docs/format-bundle.md). The map is made by :mod:`btfquilt.synth`; the
-# bundle only stores it, so the synthesis types are imported where they are needed.
+# sample (row, col) of each output texel (uploaded as a TEXTURE_2D, RG16UI), described by the
+# manifest's ``quilting_map`` entry (docs/format-bundle.md).
 
 QUILTING_MAP = "quilting_map"
 QUILTING_MAP_META = ("patch", "overlap", "p", "seed", "tileable", "rule")
 
-if TYPE_CHECKING:
-    from ..synth.quilting_map import QuiltingMap
+
+def _holds_quilting_map(path: Path, man: dict[str, Any]) -> bool:
+    return QUILTING_MAP in man or os.path.lexists(path / f"{QUILTING_MAP}.bin")
 
 
-def _bundle_sample_hash(path: Path, model: CompressedBTF | None) -> tuple[str, tuple[int, int]]:
+def _bundle_sample_hash(
+    path: Path, man: dict[str, Any], model: CompressedBTF | None
+) -> tuple[str, tuple[int, int]]:
     """The sample hash a Quilting Map of this bundle's material carries, and its size."""
-    from ..synth.quilting_map import sample_hash
-
-    model = load_bundle(path, verify=False) if model is None else model
+    model = _model_of(path, man, verify=False) if model is None else model
     return sample_hash(np.asarray(model.coefficients)), model.size
 
 
@@ -454,12 +483,12 @@ def attach_quilting_map(
     path = Path(bundle_path)
     man = _manifest_of(path)
     file = path / f"{QUILTING_MAP}.bin"
-    if not force and (QUILTING_MAP in man or file.exists()):
+    if not force and _holds_quilting_map(path, man):
         raise BtfquiltError(
             "already holds a Quilting Map (use --force to replace it)", path=path,
             field=QUILTING_MAP,
         )  # fmt: skip
-    expected, size = _bundle_sample_hash(path, model)
+    expected, size = _bundle_sample_hash(path, man, model)
     if tuple(qmap.sample_shape) != tuple(size):
         raise BtfquiltError(
             f"the map indexes a {list(qmap.sample_shape)} sample, the bundle's is {list(size)}",
@@ -480,13 +509,6 @@ def attach_quilting_map(
         "shape": [h, w, 2],
         "byte_length": len(data),
         "sha256": hashlib.sha256(data).hexdigest(),
-        "texture": {
-            "target": "TEXTURE_2D",
-            "internal_format": "RG16UI",
-            "width": w,
-            "height": h,
-            "depth": 1,
-        },
         "size": [h, w],
         "sample_size": [int(s) for s in qmap.sample_shape],
         **{k: qmap.meta.get(k) for k in QUILTING_MAP_META},
@@ -518,10 +540,15 @@ def load_quilting_map(
     (``model``, the loaded bundle, saves reading it again). The map's ``patch_ids`` are not
     stored: they come back as zeros.
     """
-    from ..synth.quilting_map import QuiltingMap
-
     path = Path(bundle_path)
-    man = _manifest_of(path)
+    return _quilting_map_of(path, _manifest_of(path), model, verify)
+
+
+def _quilting_map_of(
+    path: Path, man: dict[str, Any], model: CompressedBTF | None, verify: bool
+) -> QuiltingMap | None:
+    """The Quilting Map of the bundle ``path`` whose manifest is ``man`` (see
+    :func:`load_quilting_map`)."""
     spec = man.get(QUILTING_MAP)
     if spec is None:
         return None
@@ -542,7 +569,7 @@ def load_quilting_map(
                             field=f"{QUILTING_MAP}.sample_size")  # fmt: skip
     stored_hash = _need(spec, "sample_hash", str, mpath, f"{QUILTING_MAP}.")
     a = np.array(_read_array(path, QUILTING_MAP, spec, verify))
-    expected, size = _bundle_sample_hash(path, model)
+    expected, size = _bundle_sample_hash(path, man, model)
     if list(sample_size) != list(size):
         raise BtfquiltError(f"expected the bundle's size {list(size)}, got {sample_size}",
                             path=mpath, field=f"{QUILTING_MAP}.sample_size")  # fmt: skip

@@ -14,23 +14,49 @@ A compressed BTF is the composition of up to four stages (each but the first opt
 
 Every combination decodes per pixel as ``sum_j u_j(view) sum_k y_k(light) x_t[j, k, c]`` (see
 :mod:`.model`), a fixed-size loop of multiply-adds.
+
+A config is sized for a BTF by :func:`resolve`: ``target_ratio`` becomes the texel components
+whose bundle arrays (:func:`payload_bytes`) fit that ratio of the dense 8-bit input.
+
+The compression ratio is one definition, :func:`compression_ratio` (:data:`RATIO_DEFINITION`),
+behind every ratio btfquilt shows: ``compress --json``, the rate-distortion points and plot,
+the demo's report and the viewer.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-from ..errors import BtfquiltError
+import numpy as np
+
+from ..errors import BtfquiltError, did_you_mean
 from .basis import Basis
 from .fit import DEFAULT_REGULARIZATION
 from .quantize import QUANTIZATIONS
 
-__all__ = ["PRESETS", "TRANSFERS", "CompressionConfig", "preset"]
+__all__ = [
+    "PRESETS",
+    "RATIO_DEFINITION",
+    "TRANSFERS",
+    "CompressionConfig",
+    "compression_ratio",
+    "payload_bytes",
+    "preset",
+    "resolve",
+    "texel_components_for_ratio",
+]
 
 TRANSFERS = ("linear", "srgb")
 STAGES = ("none", "pca")
+MAX_TEXEL_COMPONENTS = 4096  # CompressionConfig's bound
+#: Edge of the bundle's view lookup tables (``view_lut_*``, docs/format-bundle.md): a constant
+#: of the bundle format, defined here because :func:`payload_bytes` counts those tables and the
+#: bundle module imports this one.
+LUT_RESOLUTION = 64
 
 
 @dataclass(frozen=True)
@@ -127,11 +153,8 @@ _BALANCED = CompressionConfig(
     light_order=6,
     transfer="srgb",
     view_stage="pca",
-    # View weights cost the texel PCA few components: 16 measured 1.4 to 3.5 dB lower at 130:1
-    # on the built-in materials (weave, whose highlights move across views, the most), for 5 s
-    # less of 17. 48 measured weave 33.78 -> 34.22 dB (beetle, pebbles, leather within 0.05 dB)
-    # but beetle's held-out lights 25.50 -> 25.21 dB, for 1.8-1.9x the dense input's memory
-    # (40: 1.67-1.71x) and 1-2 s more (16-19 s at 40, shared machine).
+    # View weights cost the texel PCA few components and pay most where highlights move across
+    # views; past 40 they gain little for more memory and time.
     view_components=40,
     texel_stage="pca",
     quantization="uint8",
@@ -153,5 +176,75 @@ def preset(name: str) -> CompressionConfig:
         return PRESETS[name]
     except KeyError:
         raise BtfquiltError(
-            f"unknown preset {name!r}; expected one of {sorted(PRESETS)}", field="preset"
+            f"unknown preset {name!r}; expected one of {sorted(PRESETS)}"
+            + did_you_mean(name, PRESETS),
+            field="preset",
         ) from None
+
+
+# -- sizing a config for a BTF -------------------------------------------------------------------
+def _pad4(n: int) -> int:
+    return -(-n // 4) * 4
+
+
+def payload_bytes(config: CompressionConfig, shape: Sequence[int]) -> int:
+    """Bytes of the arrays of a bundle for a BTF of ``shape`` (V, L, H, W, 3) (the manifest,
+    a few kB, not counted)."""
+    v, _, h, w = shape[:4]
+    k = config.light_basis.count
+    j = config.view_components if config.view_stage == "pca" else v
+    d = j * k * 3
+    c = config.texel_components if config.texel_stage == "pca" else d
+    per = 1 if config.quantization == "uint8" else 2
+    total = h * w * _pad4(c) * per + 2 * _pad4(c) * 4
+    if config.view_stage == "pca":
+        total += v * j * 2
+    if config.texel_stage == "pca":
+        total += (c + 1) * j * k * 4 * 2
+    return total + LUT_RESOLUTION * LUT_RESOLUTION * 4 * (2 + 2)
+
+
+#: What a compression ratio means, stated wherever one is shown.
+RATIO_DEFINITION = (
+    "dense 8-bit bytes (views x lights x rows x cols x 3 channels, one byte each) : payload "
+    "bytes (the bundle's arrays, not its manifest or a Quilting Map)"
+)
+
+
+def compression_ratio(shape: Sequence[int], payload: int) -> float:
+    """The compression ratio of a BTF of ``shape`` (V, L, H, W, 3) held in ``payload`` bytes
+    (:data:`RATIO_DEFINITION`; of a bundle, :func:`payload_bytes`), to 2 decimals.
+
+    >>> compression_ratio((81, 81, 64, 64, 3), 600_000)
+    134.37
+    """
+    return round(math.prod(int(n) for n in shape) / max(int(payload), 1), 2)
+
+
+def texel_components_for_ratio(
+    config: CompressionConfig, shape: Sequence[int], ratio: float
+) -> int:
+    """The most texel components M whose payload is at most ``dense 8-bit bytes / ratio``
+    (at least 1, at most the texels, the vector size or :data:`MAX_TEXEL_COMPONENTS`)."""
+    dense = int(np.prod(shape))
+    budget = dense / ratio
+    v, _, h, w = shape[:4]
+    k = config.light_basis.count
+    j = config.view_components if config.view_stage == "pca" else v
+    lo, hi = 1, min(h * w, j * k * 3, MAX_TEXEL_COMPONENTS)
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        cfg = config.with_(texel_stage="pca", texel_components=mid)
+        if payload_bytes(cfg, shape) <= budget:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def resolve(config: CompressionConfig, shape: Sequence[int]) -> CompressionConfig:
+    """``config`` with ``texel_components`` set from ``target_ratio`` (when both apply)."""
+    if config.texel_stage != "pca" or config.target_ratio is None:
+        return config
+    m = texel_components_for_ratio(config, shape, config.target_ratio)
+    return config.with_(texel_components=m)

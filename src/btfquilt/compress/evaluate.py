@@ -1,8 +1,8 @@
 """Rate-distortion of the codecs on one BTF: the paper's method, a per-view PCA baseline and ours.
 
 Every point is a compression of the same data measured the same way (:mod:`.metrics`: PSNR on
-clipped sRGB over all samples; ratio against the dense size at 8 bits per sample and channel;
-the size of a codec is its payload, :func:`~.codec.payload_bytes`):
+clipped sRGB over all samples; the ratio is :func:`~.config.compression_ratio`, the dense size
+at 8 bits per sample and channel over the codec's payload, :func:`~.config.payload_bytes`):
 
 - ``paper``: light SH of each order in ``orders`` per texel and view sample, half floats;
 - ``paper+texel PCA``: the same followed by texel PCA fitted to each budget of ``budgets``, the
@@ -20,19 +20,29 @@ References
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+import textwrap
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._atomic import atomic_file
 from .._blas import one_blas_thread
+from .._read_ahead import iter_ahead
 from ..btf import BTF
 from . import _kernels
-from .codec import iter_ahead, payload_bytes, resolve
-from .config import CompressionConfig, preset
+from .config import (
+    RATIO_DEFINITION,
+    CompressionConfig,
+    compression_ratio,
+    payload_bytes,
+    preset,
+    resolve,
+)
+from .memory import compress
 from .metrics import ErrorTable, model_errors
 from .model import CompressedBTF
 from .quantize import dequantize, quantize
@@ -89,8 +99,6 @@ def per_view_pca_errors(
 def _point(
     label: str, cfg: CompressionConfig, btf: BTF, progress: bool | None
 ) -> tuple[dict[str, Any], CompressedBTF]:
-    from .codec import compress
-
     model = compress(btf, cfg, progress=progress)
     size = payload_bytes(model.config, btf.shape)
     err = model_errors(model, btf, progress=progress)
@@ -98,7 +106,7 @@ def _point(
         "method": label,
         "config": resolve(cfg, btf.shape).as_dict(),
         "bytes": size,
-        "ratio": round(float(np.prod(btf.shape)) / size, 2),
+        "ratio": compression_ratio(btf.shape, size),
         "psnr": round(err.psnr(), 3),
     }
     return point, model
@@ -122,7 +130,6 @@ def rate_distortion(
         btf = btf.load()
     points: list[dict[str, Any]] = []
     models: dict[str, CompressedBTF] = {}
-    dense = float(np.prod(btf.shape))
     paper = preset("paper")
     for n in orders:
         if n * n > len(btf.lights):
@@ -144,7 +151,7 @@ def rate_distortion(
         size = per_view_pca_bytes(btf.shape, m)
         points.append({
             "method": "per-view PCA", "components": m, "bytes": size,
-            "ratio": round(dense / size, 2), "psnr": round(err.psnr(), 3),
+            "ratio": compression_ratio(btf.shape, size), "psnr": round(err.psnr(), 3),
         })  # fmt: skip
     balanced = preset("balanced")
     for r in ratios:
@@ -186,11 +193,11 @@ def plot_rate_distortion(
     for p in points:
         if p["method"].startswith("preset "):
             ax.plot(p["ratio"], p["psnr"], "*", markersize=12, markeredgecolor="black",
-                    label=f"{p['method']} ({p['ratio']:.0f}:1, {p['psnr']:.1f} dB)")  # fmt: skip
+                    label=f"{p['method']} ({p['ratio']:.2f}:1, {p['psnr']:.2f} dB)")  # fmt: skip
     for budget in sorted({p["budget"] for p in points if "budget" in p}):
         ax.axvline(budget, color="0.7", linewidth=0.8, linestyle=":")
     ax.set_xscale("log")
-    ax.set_xlabel("compression ratio (dense 8-bit bytes / payload bytes)")
+    ax.set_xlabel("compression ratio: " + textwrap.fill(RATIO_DEFINITION, 90))
     ax.set_ylabel("PSNR, dB (clipped sRGB, all samples)")
     ax.set_title(title or "rate-distortion")
     ax.grid(True, which="both", alpha=0.3)
@@ -209,12 +216,18 @@ def side_by_side(
     path: str | os.PathLike[str],
     *,
     pairs: Sequence[tuple[int, int]] | None = None,
+    display: Callable[[NDArray[np.float32]], NDArray[np.uint8]] | None = None,
+    tile: int = 256,
     force: bool = False,
 ) -> Path:
     """A PNG grid: one row per (view, light) sample pair, the reference then each model's
-    reconstruction, labelled (8-bit sRGB of the linear values)."""
-    from PIL import Image, ImageDraw
+    reconstruction, labelled, each image about ``tile`` pixels across (nearest-neighbour
+    zoom). ``display`` turns the images of a row, linear (n, H, W, 3), into 8-bit sRGB, one
+    exposure for the row so that they compare (``render.exposure.exposed``); default: the
+    values as they are (:func:`~btfquilt.color.to_uint8`)."""
+    from PIL import Image, ImageDraw, ImageFont
 
+    from .._png import save_png
     from ..color import to_uint8
 
     if pairs is None:
@@ -223,26 +236,30 @@ def side_by_side(
         pick = [(0.0, 0.0), (45.0, 30.0), (60.0, 75.0)]  # normal, oblique, grazing light
         pairs = [(int(np.argmin(np.abs(th_v - a))), int(np.argmin(np.abs(th_l - b))))
                  for a, b in pick]  # fmt: skip
-    zoom = max(1, 160 // max(btf.size))
+    rows = [
+        np.stack([btf.read(vi, li), *(m.reconstruct_view(vi)[li] for m in models.values())])
+        for vi, li in pairs
+    ]
+    shown = [(display or to_uint8)(row.astype(np.float32)) for row in rows]
+    zoom = max(1, tile // max(btf.size))
     h, w = btf.size[0] * zoom, btf.size[1] * zoom
     cols = ["reference", *models]
-    pad, label = 4, 14
+    font = ImageFont.load_default(size=16)
+    pad, label = 6, 22
     sheet = Image.new(
         "RGB", (len(cols) * (w + pad) + pad, label + len(pairs) * (h + pad + label) + pad), "white"
     )
     draw = ImageDraw.Draw(sheet)
     for c, name in enumerate(cols):
-        draw.text((pad + c * (w + pad), 2), name, fill="black")
+        draw.text((pad + c * (w + pad), 2), name, fill="black", font=font)
     for r, (vi, li) in enumerate(pairs):
-        ref = btf.read(vi, li)
-        images = [ref] + [m.reconstruct_view(vi)[li] for m in models.values()]
         tv, tl = np.degrees(btf.views.theta[vi]), np.degrees(btf.lights.theta[li])
         y = label + pad + r * (h + pad + label)
-        draw.text((pad, y), f"view theta {tv:.0f}, light theta {tl:.0f}", fill="black")
-        for c, img in enumerate(images):
-            tile = Image.fromarray(to_uint8(img)).resize((w, h), Image.Resampling.NEAREST)
-            sheet.paste(tile, (pad + c * (w + pad), y + label))
-    path = Path(path)
-    with atomic_file(path, force) as tmp:
-        sheet.save(tmp, format="PNG")
-    return path
+        draw.text((pad, y), f"view theta {tv:.0f}°, light theta {tl:.0f}°", fill="black",
+                  font=font)  # fmt: skip
+        for c in range(len(cols)):
+            img = Image.fromarray(shown[r][c])
+            sheet.paste(
+                img.resize((w, h), Image.Resampling.NEAREST), (pad + c * (w + pad), y + label)
+            )
+    return save_png(sheet, path, force)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._legendre import TWO_PI, assemble, azimuth_powers, legendre_q
+from ._legendre import TWO_PI, azimuth_powers, legendre_q, stack_harmonics
 from .sh import _unit, check_order
 
 __all__ = ["hsh_eval"]
@@ -56,4 +56,4 @@ def hsh_eval(dirs: ArrayLike, order: int) -> F64:
     z = np.clip(d[..., 2], 0.0, 1.0)
     t = 2.0 * np.sqrt(z / (1.0 + z))
     c, s = azimuth_powers(t * x, t * y, order)
-    return assemble(legendre_q(2.0 * z - 1.0, order), c, s, order, TWO_PI)
+    return stack_harmonics(legendre_q(2.0 * z - 1.0, order), c, s, order, TWO_PI)

@@ -17,10 +17,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._blas import one_blas_thread
+from .._read_ahead import iter_ahead
 from ..btf import BTF
 from ..directions import DirectionSet
 from . import _kernels
-from .codec import iter_ahead, subset_lights
+from ._arithmetic import subset_lights
 from .model import CompressedBTF
 
 __all__ = [

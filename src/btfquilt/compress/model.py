@@ -22,18 +22,20 @@ fitted values (the weights are then one-hot).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..btf import BTF
 from ..directions import DirectionSet
 from ..errors import BtfquiltError
 from . import _kernels
 from .basis import Basis
 from .config import CompressionConfig
 from .quantize import dequantize
+
+if TYPE_CHECKING:
+    from ..btf import BTF
 
 __all__ = ["CompressedBTF"]
 
@@ -205,6 +207,8 @@ class CompressedBTF:
 
     def reconstruct(self, lights: DirectionSet | None = None) -> BTF:
         """The dense BTF at every view sample and ``lights`` (default: the light samples)."""
+        from ..btf import BTF  # here: Zarr, which reading a bundle does without
+
         lights = self.lights if lights is None else lights
         h, w = self.size
         data = np.empty((len(self.views), len(lights), h, w, 3), np.float32)

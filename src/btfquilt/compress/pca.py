@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ..errors import BtfquiltError
@@ -104,8 +103,8 @@ class PCA:
         m = self.mean.astype(np.float32)
         c = self.components.T.astype(np.float32)
         out = np.empty((len(x), c.shape[1]), np.float32)
-        # By row blocks: no centred copy of x, and a block's (rows x D: 21 MB at 1024 x 5184)
-        # stays small next to it (8192 rows held 170 MB more than the compression's peak).
+        # By row blocks: no centred copy of x, and a block (rows x D) stays small next to it,
+        # so the projection adds nothing to the compression's peak memory.
         for s in range(0, len(x), rows):
             out[s : s + rows] = (x[s : s + rows] - m) @ c
         return out
@@ -129,8 +128,10 @@ def _apply(x: F32, w: F32) -> F64:
 
 def _orth(z: F64) -> F64:
     """An orthonormal basis of the columns of a tall ``z``: Cholesky QR twice, a few large
-    products (Householder QR's many small steps stall its threads on a busy machine: up to
-    seconds for 1728 x 140), or Householder QR where ``z`` is too ill-conditioned for it."""
+    products (Householder QR's many small steps stall its threads on a busy machine), or
+    Householder QR where ``z`` is too ill-conditioned for it."""
+    import scipy.linalg  # here: what only reads a bundle (synthesize, render) goes without it
+
     q = z
     try:
         for _ in range(2):

@@ -19,8 +19,14 @@ from .._atomic import BUNDLE, check_output
 from ..btf import BTF, store_bytes
 from ..errors import BtfquiltError
 from .bundle import save_bundle
-from .codec import compress, resolve
-from .config import CompressionConfig
+from .config import (
+    RATIO_DEFINITION,
+    CompressionConfig,
+    compression_ratio,
+    payload_bytes,
+    resolve,
+)
+from .memory import compress
 from .metrics import holdout_split, interpolation_errors, model_errors
 
 __all__ = ["compress_to_bundle", "compressor", "heldout_psnr", "scheduler_address"]
@@ -51,7 +57,7 @@ def compressor(
 ) -> Iterator[Callable[..., Any]]:
     """The compression function to use, as ``fn(btf, config, light_index=..., progress=...)``.
 
-    ``scheduler``: None, the in-memory path (:func:`~.codec.compress`, fastest while the light
+    ``scheduler``: None, the in-memory path (:func:`~.memory.compress`, fastest while the light
     coefficients fit in memory); ``"threads"``, the tiled path (:mod:`.tiled`) on Dask's
     threaded scheduler, in memory bounded by the tile; or the address of a
     ``dask.distributed`` scheduler (``tcp://host:8786``), the tiled path on its cluster.
@@ -131,11 +137,15 @@ def _compress_to_bundle(
     seconds = time.perf_counter() - t0
     t1 = time.perf_counter()
     errors = model_errors(model, btf, progress=progress)
+    payload = payload_bytes(model.config, btf.shape)
     report: dict[str, Any] = {
         "input": str(btf.path) if btf.path else btf.name,
         "shape": list(btf.shape),
         "config": resolve(config, btf.shape).as_dict(),
         "input_bytes_dense_8bit": int(np.prod(btf.shape)),
+        "payload_bytes": payload,
+        "ratio": compression_ratio(btf.shape, payload),
+        "ratio_definition": RATIO_DEFINITION,
     }
     summary = errors.summary()
     report["psnr"] = summary["psnr"]
@@ -152,11 +162,10 @@ def _compress_to_bundle(
     report["shader_cost"] = model.shader_cost()
     report["seconds_compress"] = round(seconds, 3)
     report["seconds_evaluate"] = round(time.perf_counter() - t1, 3)
-    metrics = {k: v for k, v in report.items() if k not in ("input",)}
+    metrics = {k: v for k, v in report.items() if k not in ("input", "ratio_definition")}
     if btf.path is not None:  # where the viewer finds the dense sample again
         model = replace(model, provenance={**model.provenance, "input": str(btf.path.resolve())})
     path = save_bundle(model, out, force=force, extra={"metrics": metrics})
     report["output"] = str(path)
-    report["output_bytes"] = store_bytes(Path(path))
-    report["ratio"] = round(report["input_bytes_dense_8bit"] / report["output_bytes"], 2)
+    report["output_bytes"] = store_bytes(Path(path))  # the whole folder, manifest included
     return report

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import BtfquiltError
-from ._legendre import FOUR_PI, assemble, azimuth_powers, legendre_q
+from ._legendre import FOUR_PI, azimuth_powers, legendre_q, stack_harmonics
 
 __all__ = ["MAX_ORDER", "sh_count", "sh_degree_of", "sh_eval", "sh_index"]
 
@@ -102,4 +102,4 @@ def sh_eval(dirs: ArrayLike, order: int) -> F64:
     d = _unit(dirs)
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
     c, s = azimuth_powers(x, y, order)
-    return assemble(legendre_q(z, order), c, s, order, FOUR_PI)
+    return stack_harmonics(legendre_q(z, order), c, s, order, FOUR_PI)

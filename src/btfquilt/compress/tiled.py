@@ -6,28 +6,28 @@ the view stage, projects onto the view basis as it goes, and keeps only the tile
 (J*K*3 values per texel, J*K*3 / (V*L*3) of the dense tile). The stages run as passes of tasks:
 
 1. *view basis* (with the view stage): the V x V Gram matrix of the light coefficients over the
-   texels of :func:`view_sample` (a strided subset of a few of the store's chunk tiles, whatever
-   the tile size of the fit), summed, then its top eigenvectors, as :func:`~.codec.view_basis`;
+   texels of :func:`~._arithmetic.view_sample` (a strided subset of a few of the store's chunk
+   tiles, whatever the tile size of the fit), summed, then its top eigenvectors
+   (:func:`~._arithmetic.view_basis`);
 2. *fit*: per tile, the (n, J*K*3) texel vectors; they stay where they were computed (in memory
    locally, on the workers of a cluster);
 3. *texel PCA*: :func:`~.pca.fit_pca` over those blocks through the :class:`~.pca.Blocks`
    map-reduce (tree-summed), then the projection of each block;
-4. the coefficients are gathered in texel order and quantized as in :func:`~.codec.compress`.
+4. the coefficients are gathered in texel order and quantized as in :func:`~.memory.compress`.
 
 The same functions run on Dask's threaded scheduler (``client=None``) or, given a
 ``dask.distributed.Client``, on its workers, which then open the store by its path. Both compute
-the model of :func:`~.codec.compress` (the same view-statistics texels, the same PCA) up to
-floating-point summation order.
+the model of :func:`~.memory.compress`, its sibling (the same view-statistics texels, the same
+PCA, the arithmetic of :mod:`._arithmetic`), up to floating-point summation order.
 
-Memory of a task: one view of its tile (float32, L x n x 3), a batch of ``VIEW_BATCH`` views'
-light coefficients, and its texel vectors; the client holds the PCA's D x D statistics and the
-gathered coefficients (the output's size in float32).
+Memory of a task: one view of its tile (float32, L x n x 3), a batch of
+:data:`~._arithmetic.VIEW_BATCH` views' light coefficients, and its texel vectors; the client
+holds the PCA's D x D statistics and the gathered coefficients (the output's size in float32).
 """
 
 from __future__ import annotations
 
 import functools
-import math
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -39,69 +39,28 @@ from .._blas import one_blas_thread
 from .._progress import progress_bar, progress_counter
 from ..btf import BTF, open_btf
 from ..errors import BtfquiltError
-from .codec import (
+from ._arithmetic import (
     VIEW_BATCH,
+    Tile,
     add_projection,
     as_stored,
     assemble,
     fit_view,
     gram,
     prepare,
+    tiles_for,
     view_basis,
+    view_sample,
 )
 from .config import CompressionConfig
 from .fit import fit_matrix
+from .model import CompressedBTF
 from .pca import fit_pca
 
-__all__ = ["compress_tiled", "tiles_for", "view_sample"]
+__all__ = ["compress_tiled"]
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
-Tile = tuple[int, int, int, int]  # row0, row1, col0, col1 (half-open)
-
-#: Texels of the view statistics (a V x V matrix, settled long before every texel is counted).
-VIEW_STATS_TEXELS = 4096
-DEFAULT_TILE = 128
-
-
-# -- tiles -----------------------------------------------------------------------------------------
-def tiles_for(btf: BTF, edge: int | None = None) -> list[Tile]:
-    """Row-major tiles covering the texture: ``edge`` texels a side (default: the store's inner
-    chunk, so that every chunk is decoded once; 128 in memory)."""
-    h, w = btf.size
-    if edge is None:
-        chunks = getattr(btf.data, "chunks", None) if btf.is_lazy else None
-        th, tw = (int(chunks[2]), int(chunks[3])) if chunks else (DEFAULT_TILE, DEFAULT_TILE)
-    else:
-        if isinstance(edge, bool) or not isinstance(edge, int) or edge < 1:
-            raise BtfquiltError(f"expected a positive tile edge, got {edge!r}", field="tile")
-        th = tw = edge
-    return [
-        (r, min(r + th, h), c, min(c + tw, w)) for r in range(0, h, th) for c in range(0, w, tw)
-    ]
-
-
-def view_sample(tiles: Sequence[Tile]) -> list[tuple[int, int]]:
-    """The texels of the view statistics: ``(tile index, stride)`` for a few tiles spread evenly
-    over the list, every ``stride``-th texel of each (row-major within the tile), at least
-    :data:`VIEW_STATS_TEXELS` in all when the texture has that many.
-
-    The stride shares no factor with the tiles' widths, so that the texels taken move along each
-    row from one row to the next: a stride that divides the width takes the same columns of every
-    row (4 of a 128-texel tile: a quarter of the columns), which aliases with a pattern whose
-    period is a multiple of it (weave's: its view basis, at 40 view weights, cost 0.34 dB at
-    130:1 against the Gram matrix of every texel; a stride of 3 or 5 costs nothing).
-    """
-    sizes = [(r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in tiles]
-    per = max(sizes)
-    n = min(len(tiles), -(-VIEW_STATS_TEXELS // per))
-    chosen = sorted({round(i) for i in np.linspace(0, len(tiles) - 1, n)})
-    total = sum(sizes[i] for i in chosen)
-    widths = {tiles[i][3] - tiles[i][2] for i in chosen}
-    stride = max(1, total // VIEW_STATS_TEXELS)
-    while any(math.gcd(stride, w) > 1 for w in widths):
-        stride -= 1  # ends at 1 at the latest
-    return [(i, stride) for i in chosen]
 
 
 # -- tasks (module-level, so that workers can unpickle them) --------------------------------------
@@ -161,7 +120,7 @@ def _fit_task(
     view_factor: F32 | None,
 ) -> F32:
     """The tile's texel vectors: (n, J*K*3), texels row-major within the tile, order (j, k, c);
-    the arithmetic of :func:`~.codec.texel_vectors`."""
+    the arithmetic of :func:`~.memory.texel_vectors`."""
     btf = _source(src)
     v = btf.shape[0]
     k = p.shape[0]
@@ -329,7 +288,7 @@ def compress_tiled(
     tile: int | None = None,
     workers: int | None = None,
     progress: bool | None = None,
-) -> Any:
+) -> CompressedBTF:
     """Compress ``btf`` with ``config`` streaming over tiles of texels (see the module docstring).
 
     Parameters
@@ -352,7 +311,7 @@ def compress_tiled(
     Returns
     -------
     CompressedBTF
-        The model of :func:`~.codec.compress`, up to floating-point summation order.
+        The model of :func:`~.memory.compress`, up to floating-point summation order.
     """
     v, _, h, w, _ = btf.shape
     lights, config = prepare(btf, config, light_index)
@@ -398,4 +357,4 @@ def compress_tiled(
     runner.release(blocks)
     coefficients = _untile(parts, tiles, h, w)
     del parts
-    return assemble(btf, config, lights, None, pca, coefficients, view_factor)
+    return assemble(btf, config, lights, pca, coefficients, view_factor)

@@ -28,6 +28,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+from .._atomic import kind_of
 from ..btf import BTF, open_btf
 from ..errors import BtfquiltError
 from ._container import Container, open_container
@@ -65,6 +66,15 @@ FORMATS: dict[str, Callable[[Path], BTF]] = {
 }
 
 
+#: What import reads, as a message says it.
+_EXPECTED = (
+    "a measured BTF: a UBO2014 .btf file (signature !DFMF08FC), a zip or folder of angle-named "
+    "images, a direction table (.csv, .json) or a BTF store (.btf.zarr)"
+)
+#: Kinds of :func:`~btfquilt._atomic.kind_of` that import may read.
+_MEASURED_KINDS = ("a BTF store (.btf.zarr)", "a UBO2014 BTF file (.btf)", "a zip archive")
+
+
 def _detect_images(container: Container) -> str:
     names = container.names()
     if find_table(names) is not None:
@@ -94,6 +104,9 @@ def detect(path: str | os.PathLike[str]) -> str:
     path = Path(path)
     if not path.exists():
         raise BtfquiltError("no such file or folder", path=path)
+    what = kind_of(path)
+    if what is not None and what not in _MEASURED_KINDS:
+        raise BtfquiltError(f"{what}, expected {_EXPECTED}", path=path)
     if path.is_dir():
         if (path / "zarr.json").is_file():
             return "btfquilt"
@@ -110,9 +123,7 @@ def detect(path: str | os.PathLike[str]) -> str:
     if head.startswith(b"PK"):
         return _detect_images(open_container(path))
     raise BtfquiltError(
-        f"unrecognised file (starts {head[:10]!r}): expected a UBO2014 .btf file (signature "
-        "!DFMF08FC), a zip of angle-named images, or a direction table (.csv, .json)",
-        path=path,
+        f"unrecognised file (starts {head[:10]!r}), expected {_EXPECTED}", path=path
     )
 
 

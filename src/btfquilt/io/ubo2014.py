@@ -615,7 +615,7 @@ def open_ubo2014(path: str | os.PathLike[str]) -> BTF:
     >>> btf = open_ubo2014("carpet01_resampled_W400xH400_L151xV151.btf")  # doctest: +SKIP
     >>> btf.shape  # doctest: +SKIP
     (151, 151, 400, 400, 3)
-    >>> img = btf.read(0, 0, slice(0, 64), slice(0, 64))  # reads a 64x64 corner only
+    >>> img = btf.read(0, 0, slice(0, 64), slice(0, 64))  # a 64x64 corner only  # doctest: +SKIP
     """
     h = read_header(path)
     return BTF(

@@ -31,6 +31,7 @@ __all__ = [
     "parse_camera",
     "parse_light",
     "perspective",
+    "unit_irradiance_intensity",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -311,8 +312,32 @@ class PointLight:
         return self.intensity * np.asarray(self.color, dtype=np.float64)
 
 
-def parse_light(spec: str) -> PointLight:
-    """A point light from ``X,Y,Z[:INTENSITY][:R,G,B]`` (a lone ``:R,G,B`` keeps intensity 1).
+def unit_irradiance_intensity(position: ArrayLike, centre: ArrayLike) -> float:
+    """The intensity of a light at ``position`` that delivers irradiance 1 at ``centre``
+    (facing it): the squared distance. Irradiance 1 is the BTF's measured scale (a texel's value
+    is its radiance under unit irradiance), so such a light shows the material at that scale.
+
+    Raises
+    ------
+    BtfquiltError
+        (field 'light') when the light is too far for that intensity (over ``MAX_INTENSITY``).
+    """
+    p, c = _vec3(position, "light", "position"), _vec3(centre, "light", "centre")
+    d2 = float(np.sum((np.array(p) - np.array(c)) ** 2))
+    if d2 > MAX_INTENSITY:
+        raise BtfquiltError(
+            f"position {p}: too far from {c} for irradiance 1 there; "
+            "give an intensity (X,Y,Z:INTENSITY)",
+            field="light",
+        )
+    return d2
+
+
+def parse_light(spec: str, centre: ArrayLike = (0.0, 0.0, 0.0)) -> PointLight:
+    """A point light from ``X,Y,Z[:INTENSITY][:R,G,B]``, world coordinates (y is up).
+
+    Without an intensity, the light delivers irradiance 1 at ``centre`` (the object's centre)
+    wherever it is placed (:func:`unit_irradiance_intensity`); an intensity given is kept.
 
     Raises
     ------
@@ -323,8 +348,9 @@ def parse_light(spec: str) -> PointLight:
     parts = spec.strip().split(":")
     if not 1 <= len(parts) <= 3:
         raise BtfquiltError(f"{spec!r}: {form}", field="light")
-    position = _numbers(parts[0], 3, "light", spec, "position")
-    intensity, color = 1.0, [1.0, 1.0, 1.0]
+    position = _vec3(_numbers(parts[0], 3, "light", spec, "position"), "light", "position")
+    intensity: float | None = None
+    color = [1.0, 1.0, 1.0]
     if len(parts) == 3:
         intensity = _numbers(parts[1], 1, "light", spec, "intensity")[0]
         color = _numbers(parts[2], 3, "light", spec, "color")
@@ -333,11 +359,9 @@ def parse_light(spec: str) -> PointLight:
             color = _numbers(parts[1], 3, "light", spec, "color")
         else:
             intensity = _numbers(parts[1], 1, "light", spec, "intensity")[0]
-    return PointLight(
-        position=_vec3(position, "light", "position"),
-        intensity=intensity,
-        color=_vec3(color, "light", "color"),
-    )
+    if intensity is None:
+        intensity = unit_irradiance_intensity(position, centre)
+    return PointLight(position=position, intensity=intensity, color=_vec3(color, "light", "color"))
 
 
 def orbit_light(t: ArrayLike, radius: float, height: float) -> NDArray[np.float64]:

@@ -21,8 +21,8 @@ enclosing measured views and lights, as :func:`~.reference.ground_truth` does.
 
 The texel PCA's components come ordered by energy, so the first ones are a level of detail:
 ``components`` keeps that many (:data:`REALTIME_COMPONENTS` by default in the renderer's
-front ends, fetches per pixel and light then 9 * 16 / 4 = 36; on the demo material the first 15
-of 61 components cost 0.9 dB, measured in ``benchmarks/bench_render.py``).
+front ends, fetches per pixel and light then 9 * 16 / 4 = 36; the dropped components carry the
+least energy).
 
 Mip levels of the synthesized texture (dense, prefiltered) serve minification: output levels
 ``mip_first`` and coarser, where the first level is the finest whose chain fits ``mip_budget``.
@@ -41,7 +41,7 @@ from ..compress.model import CompressedBTF
 from ..compress.quantize import dequantize
 from ..directions import DirectionSet, square_to_hemisphere
 from ..errors import BtfquiltError
-from ..synth.quilting_map import QuiltingMap
+from ..quilting_map import QuiltingMap
 
 __all__ = [
     "DENSE_MAX_BYTES",
@@ -342,7 +342,7 @@ class RenderMaterial:
             pad[:, :, : m + 1] = d
             table[vi] = pad.reshape(res, res, g, 4, 3).transpose(4, 0, 1, 2, 3)
         # 8 bits with a scale and offset per (slot, channel) over all views and lights: software
-        # rasterizers filter unorm8 in fixed point, twice as fast as half floats (llvmpipe).
+        # rasterizers (llvmpipe) filter unorm8 in fixed point, faster than half floats.
         # The shader reads offset + span * (the normalized texel), as table_values does.
         lo = table.min(axis=(0, 2, 3), keepdims=True)
         span = table.max(axis=(0, 2, 3), keepdims=True) - lo

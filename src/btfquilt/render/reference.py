@@ -16,8 +16,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..btf import BTF
+from ..color import linear_to_srgb, srgb_inverse_transfer
 from ..directions import hemisphere_to_square
-from ..synth.quilting_map import QuiltingMap
+from ..quilting_map import QuiltingMap
 from .material import RenderMaterial
 
 __all__ = [
@@ -190,7 +191,7 @@ def _light_table(table: F32, views: NDArray[np.intp], light: NDArray[np.float64]
 
 def _decode_transfer(mat: RenderMaterial, e: F32) -> F32:
     if mat.defines["TRANSFER_SRGB"]:
-        e = np.where(e > 0.04045, ((np.maximum(e, 0) + 0.055) / 1.055) ** 2.4, e / 12.92)
+        e = srgb_inverse_transfer(e)
     return np.maximum(e, 0.0).astype(np.float32)
 
 
@@ -269,8 +270,7 @@ def display(rgb: ArrayLike, exposure: float = 1.0, tonemap: str = "clip") -> F32
         c = c / (1 + c)
     elif tonemap == "aces":
         c = (c * (2.51 * c + 0.03)) / (c * (2.43 * c + 0.59) + 0.14)
-    c = np.clip(c, 0.0, 1.0)
-    return np.where(c > 0.0031308, 1.055 * c ** (1 / 2.4) - 0.055, 12.92 * c).astype(np.float32)
+    return linear_to_srgb(c)
 
 
 def ground_truth(

@@ -214,7 +214,7 @@ class Renderer:
         else:  # data: zero where nothing is drawn
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         # Back faces culled: the BTF is defined for views above the surface (and a closed
-        # mesh's far side costs fragments: a third of the torus knot's frame time).
+        # mesh's far side would only cost fragments).
         self.ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._vao(mesh).render(moderngl.TRIANGLES)
         check_gl_error(self.ctx, "drawing")

@@ -5,6 +5,7 @@ under point lights; stills and turntables.
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -12,11 +13,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..btf import BTF
+from ..btf import BTF, open_btf
+from ..compress.bundle import open_bundle
 from ..compress.model import CompressedBTF
-from ..errors import BtfquiltError
-from ..synth.quilting_map import QuiltingMap
-from .camera import Camera, PointLight, orbit_light
+from ..errors import BtfquiltError, BtfquiltWarning
+from ..quilting_map import QuiltingMap
+from .camera import Camera, PointLight, orbit_light, parse_light, unit_irradiance_intensity
 from .material import REALTIME_COMPONENTS, RenderMaterial, dense_layout
 from .mesh import Mesh
 from .renderer import Renderer
@@ -28,7 +30,9 @@ __all__ = [
     "load_material",
     "open_dense",
     "recorded_dense",
+    "scene_lights",
     "turntable_frames",
+    "warn_identity_map",
 ]
 
 
@@ -41,19 +45,21 @@ def load_material(
     any_sample: bool = False,
 ) -> RenderMaterial:
     """The bundle's material with ``qmap`` (a ``.qmap.npz`` path or a map), else the map stored
-    in the bundle, else the identity map (the raw sample, tiled); the first ``components``
-    texel components (None: all). With ``dense`` (the bundle's sample, a ``.btf.zarr``): that
-    sample itself, uncompressed, on the same map (:meth:`RenderMaterial.dense`).
+    in the bundle, else the identity map (the raw sample, tiled, with a warning: there is no
+    synthesized texture to show); the first ``components`` texel components (None: all).
+    With ``dense`` (the bundle's sample, a ``.btf.zarr``): that sample itself, uncompressed, on
+    the same map (:meth:`RenderMaterial.dense`).
 
     A ``qmap`` must have been made from this bundle's material (its ``sample_hash``, as the
     bundle's own map is checked), unless ``any_sample``; it must index a sample of the
     bundle's size in any case."""
-    from ..compress import bundle as bundle_io
-
-    model = bundle_io.load_bundle(bundle)
-    if qmap is None and hasattr(bundle_io, "load_quilting_map"):
-        qmap = bundle_io.load_quilting_map(bundle, model=model)
-    elif qmap is not None:
+    opened = open_bundle(bundle)
+    model = opened.model
+    if qmap is None:
+        qmap = opened.quilting_map()
+        if qmap is None:
+            warn_identity_map(bundle, model.size)
+    else:
         where = qmap.meta.get("source") if isinstance(qmap, QuiltingMap) else qmap
         qmap = qmap if isinstance(qmap, QuiltingMap) else QuiltingMap.load(qmap)
         if not any_sample:
@@ -63,11 +69,22 @@ def load_material(
     return RenderMaterial.build(model, qmap, components=components)
 
 
+def warn_identity_map(bundle: str | os.PathLike[str], size: tuple[int, int]) -> None:
+    """Warn (:class:`BtfquiltWarning`) that ``bundle`` is shown on the identity map: the raw
+    sample of ``size`` tiled, since it holds no Quilting Map and none was given."""
+    warnings.warn(
+        f"{bundle} holds no Quilting Map: showing the raw {size[0]}x{size[1]} sample, tiled "
+        f"(make one with `btfquilt synthesize {bundle}`)",
+        BtfquiltWarning,
+        stacklevel=3,
+    )
+
+
 def check_map_sample(
     qmap: QuiltingMap, model: CompressedBTF, bundle: str | os.PathLike[str], where: Any = None
 ) -> None:
     """Refuse ``qmap`` (read from ``where``) unless it was made from ``model``, the material of
-    ``bundle``: its ``sample_hash``, as ``synthesize --into-bundle`` checks it."""
+    ``bundle``: its ``sample_hash``, as storing a map in the bundle checks it."""
     qmap.check_sample(
         np.asarray(model.coefficients),
         f"the material of {bundle}",
@@ -85,8 +102,6 @@ def open_dense(store: str | os.PathLike[str], model: CompressedBTF) -> BTF:
     BtfquiltError
         Naming the store, the field and what the bundle expects.
     """
-    from ..btf import open_btf
-
     btf = open_btf(store)
     _v, _l, h, w, _ = btf.shape
     if (h, w) != tuple(model.size):
@@ -131,15 +146,25 @@ def default_camera(mesh: Mesh, azimuth: float = 30.0, elevation: float = 25.0) -
     return Camera.orbit(azimuth, elevation, distance, centre, near=distance / 50, far=distance * 4)
 
 
-def default_lights(mesh: Mesh, irradiance: float = np.pi) -> list[PointLight]:
-    """One light above and in front of the mesh, at 1.5 bounding radii, giving ``irradiance``
-    at the centre (pi: a white Lambertian surface facing it shows radiance 1)."""
+def default_lights(mesh: Mesh) -> list[PointLight]:
+    """One white light above and in front of the mesh, at 1.5 bounding radii from its centre,
+    delivering irradiance 1 there, as a light given without an intensity does."""
     lo, hi = mesh.bounds()
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(hi - lo) / 2)
-    pos = centre + radius * np.array([0.6, 1.2, 0.6])
-    d2 = float(np.sum((pos - centre) ** 2))
-    return [PointLight(tuple(pos), irradiance * d2)]
+    pos = tuple(centre + radius * np.array([0.6, 1.2, 0.6]))
+    return [PointLight(pos, unit_irradiance_intensity(pos, centre))]
+
+
+def scene_lights(mesh: Mesh, specs: Sequence[str] | None) -> list[PointLight]:
+    """The lights of ``specs`` (``X,Y,Z[:INTENSITY][:R,G,B]``, :func:`parse_light`), those
+    without an intensity delivering irradiance 1 at the centre of the mesh's bounding box;
+    :func:`default_lights` when there are none."""
+    if not specs:
+        return default_lights(mesh)
+    lo, hi = mesh.bounds()
+    centre = tuple((lo + hi) / 2)
+    return [parse_light(spec, centre) for spec in specs]
 
 
 def turntable_frames(
@@ -152,16 +177,17 @@ def turntable_frames(
     **kw: Any,
 ) -> Iterator[NDArray[np.uint8]]:
     """``frames`` frames of one turn: the first light circles the mesh (``orbit='light'``) or
-    the camera does (``'camera'``)."""
+    the camera does (``'camera'``), starting where it is, so the first frame is the still."""
     lo, hi = mesh.bounds()
     centre = (lo + hi) / 2
     eye = np.asarray(camera.eye) - np.asarray(camera.target)
+    p = np.asarray(lights[0].position) - centre
+    start = np.arctan2(p[0], p[2]) / (2 * np.pi)  # orbit_light's turns of the light's azimuth
     for i in range(frames):
         t = i / frames
         if orbit == "light":
-            p = np.asarray(lights[0].position) - centre
             radius = float(np.hypot(p[0], p[2]))
-            pos = centre + orbit_light(t, radius, float(p[1]))
+            pos = centre + orbit_light(start + t, radius, float(p[1]))
             first = PointLight(tuple(pos), lights[0].intensity, lights[0].color)
             yield renderer.render(mesh, camera, [first, *lights[1:]], **kw)
         else:
@@ -176,14 +202,3 @@ def turntable_frames(
                 camera.far,
             )
             yield renderer.render(mesh, cam, lights, **kw)
-
-
-def save_png(image: NDArray[np.uint8], path: str | os.PathLike[str], force: bool = False) -> Path:
-    """Write an sRGB image atomically."""
-    from PIL import Image
-
-    from .._atomic import atomic_file
-
-    with atomic_file(path, force) as tmp:
-        Image.fromarray(image).save(tmp, format="PNG")
-    return Path(path)

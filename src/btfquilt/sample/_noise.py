@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 F64 = NDArray[np.float64]
 
@@ -40,6 +39,8 @@ def voronoi(n: int, rng: np.random.Generator, spacing: float) -> tuple[F64, F64,
     k = max(2, round(n / spacing))
     g = np.stack(np.meshgrid(np.arange(k), np.arange(k), indexing="ij"), -1).reshape(-1, 2) + 0.5
     seeds = (g + rng.uniform(-0.4, 0.4, g.shape)) * (n / k) % n
+    from scipy.spatial import cKDTree  # here: listing the materials does not load SciPy
+
     tree = cKDTree(seeds, boxsize=n)
     pix = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2) + 0.0
     dist, idx = tree.query(pix, k=2)
@@ -49,6 +50,8 @@ def voronoi(n: int, rng: np.random.Generator, spacing: float) -> tuple[F64, F64,
 def bumps(n: int, seeds: F64, radius: float) -> F64:
     """Periodic round bumps of ``radius`` texels centred at ``seeds`` (m, 2) of (row, col):
     a profile in [0, 1] of shape (n, n)."""
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(np.mod(seeds, n), boxsize=n)
     pix = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2) + 0.0
     d, _ = tree.query(pix, k=1)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import BtfquiltError
+from ..errors import BtfquiltError, did_you_mean
 from ._noise import bumps, dots, noise, smoothstep, voronoi
 
 __all__ = ["MATERIALS", "Material", "MaterialMaps", "make_material"]
@@ -251,7 +251,9 @@ def make_material(name: str, size: int, seed: int = 0) -> MaterialMaps:
     """The maps of the built-in material ``name`` at ``size`` x ``size`` texels."""
     if name not in MATERIALS:
         raise BtfquiltError(
-            f"unknown material {name!r}; choose one of: {', '.join(MATERIALS)}", field="material"
+            f"unknown material {name!r}; choose one of: {', '.join(MATERIALS)}"
+            + did_you_mean(name, MATERIALS),
+            field="material",
         )
     if not 8 <= size <= 4096:
         raise BtfquiltError(f"expected a size between 8 and 4096 texels, got {size}", field="size")

@@ -53,8 +53,8 @@ def _left_side(err: NDArray[np.float64], width: int) -> NDArray[np.bool_]:
     """New-patch mask of a patch whose left ``width`` columns overlap: True right of the cut.
 
     Cutting just before column l joins the old texel at l - 1 to the new one at l, so the cut
-    there costs the error of both (as in Kwatra et al. 2003): measured, it leaves smoother seams
-    than the error of one texel alone.
+    there costs the error of both (as in Kwatra et al. 2003), which leaves smoother seams than
+    the error of one texel alone.
     """
     e = err[:, :width].copy()
     e[:, 1:] += err[:, : width - 1]

@@ -39,7 +39,7 @@ from ..errors import BtfquiltError
 
 __all__ = ["FEATURES", "MatchFeatures", "btf_features", "metric_features"]
 
-#: Kinds of features :func:`~btfquilt.synth.material.synthesize` matches on.
+#: Kinds of features :func:`~btfquilt.synth.btf_synthesis.synthesize` matches on.
 FEATURES = ("metric", "paper")
 
 QUADRATURE = 4096  # equal-area points on the hemisphere for the basis' Gram matrices

@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
+from .._atomic import kind_of
 from ..errors import BtfquiltError
+from ..quilting_map import QuiltingMap
 from .quilt import quilt
-from .quilting_map import QuiltingMap
 
 __all__ = ["load_image", "quilt_image", "seam_overlay"]
 
@@ -26,8 +26,17 @@ def load_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
             return np.asarray(im.convert("RGB"))
     except FileNotFoundError:
         raise BtfquiltError("no such file", path=path) from None
-    except (OSError, ValueError) as e:
-        raise BtfquiltError(f"not a readable image ({e})", path=path) from None
+    except Image.DecompressionBombError:
+        raise BtfquiltError(
+            f"too large: more than {2 * (Image.MAX_IMAGE_PIXELS or 0)} pixels", path=path
+        ) from None
+    except (OSError, ValueError):
+        what = kind_of(path) or ("a folder" if os.path.isdir(path) else None)
+        if what is None or what.endswith(" image"):
+            why = "cannot be read as an image (damaged, or not PNG, JPEG, ...)"
+        else:
+            why = f"{what}, expected an image (PNG, JPEG, ...)"
+        raise BtfquiltError(why, path=path) from None
 
 
 def quilt_image(
@@ -53,7 +62,3 @@ def seam_overlay(image: NDArray[np.uint8], qm: QuiltingMap) -> NDArray[np.uint8]
     out = np.array(image, copy=True)
     out[qm.seam_mask()] = SEAM_COLOUR
     return out
-
-
-def save_png(pixels: NDArray[np.uint8], path: Path) -> None:
-    Image.fromarray(pixels).save(path, format="PNG")

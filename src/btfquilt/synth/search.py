@@ -18,7 +18,7 @@ blocks of N - h + 1, the sample's transforms of all blocks computed once per rec
 and only the template's few non-zero rows are transformed along the first axis. A 64x11 strip
 against a 256x256 sample takes 64x256 transforms instead of 256x256, and the transforms of the
 sample are never redone. Sizes are chosen per rectangle by a cost model over fast FFT lengths
-(:func:`scipy.fft.next_fast_len`). Every position is still evaluated exactly: the result equals
+(:func:`_fast_len`). Every position is still evaluated exactly: the result equals
 brute force (within single-precision round-off).
 
 References
@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+from numpy import fft  # NumPy's pocketfft: SciPy's transforms, without SciPy's start-up
 from numpy.typing import NDArray
-from scipy import fft
 
 __all__ = ["PatchSearch"]
 
@@ -54,9 +54,24 @@ MAX_MASKS = 64
 #: A piece may be correlated with a shared plan of a larger rectangle when that is estimated at
 #: most this much slower than a plan of its own (which costs a few correlations to build).
 REUSE = 1.25
-#: FFT threads: the transforms of one patch are small; two threads measured no faster on the
-#: two-core build machine, and one never waits for a busy core.
-WORKERS = 1
+
+
+@functools.cache
+def _fast_len(n: int) -> int:
+    """The smallest 2^a 3^b 5^c of at least ``n``: a length the real FFT transforms fast (as
+    ``scipy.fft.next_fast_len(n, real=True)``)."""
+    best = 1 << max(n - 1, 0).bit_length()
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -150,12 +165,12 @@ def _axis_options(length: int, h: int, positions: int, wrap: bool) -> list[_Axis
     options = []
     if wrap:
         options.append(_Axis(length, length, 1, True))
-    whole = fft.next_fast_len(positions + h - 1, real=True)
-    n = fft.next_fast_len(max(2 * h, 8), real=True)
+    whole = _fast_len(positions + h - 1)
+    n = _fast_len(max(2 * h, 8))
     while n < whole:
         step = n - h + 1
         options.append(_Axis(n, step, -(-positions // step), False))
-        n = fft.next_fast_len(int(n * 1.25) + 1, real=True)
+        n = _fast_len(int(n * 1.25) + 1)
     if not wrap or whole < length:
         options.append(_Axis(whole, positions, 1, False))
     return options
@@ -200,7 +215,7 @@ class _Plan:
         padded[:, :hs, :ws] = channels
         blocks = padded[:, rows[:, None, :, None], cols[None, :, None, :]]  # (C, by, bx, n, n)
         blocks = np.moveaxis(blocks, 0, 2).reshape(-1, nc, self.ay.n, self.ax.n)
-        spectra = fft.rfft2(blocks, workers=WORKERS)
+        spectra = fft.rfft2(blocks)
         self.spectra: C64 = np.ascontiguousarray(spectra.reshape(len(spectra), nc, -1))
         self._local = threading.local()  # work buffers, reused by every call of a thread
 
@@ -236,11 +251,11 @@ class _Plan:
         nc = len(rows) - 1
         c = slice(nc, nc + 1) if energy else slice(0, nc)  # the channels this one correlates
         norm = _load(template, mask, y, x, h, w, self.w, rows, energy)
-        f[c, : self.h] = fft.rfft(rows[c], axis=-1, workers=WORKERS)  # only the plan's rows
+        f[c, : self.h] = fft.rfft(rows[c], axis=-1)  # only the plan's rows
         f[c, self.h :] = 0
-        fc = fft.fft(f[c], axis=-2, workers=WORKERS, overwrite_x=True)
+        fc = fft.fft(f[c], axis=-2).astype(np.complex64, copy=False)  # as is; stubs: complex128
         _mac(self.spectra, fc.reshape(len(fc), -1), c.start, prod)
-        out = fft.irfft2(prod.reshape(-1, ay.n, ax.n // 2 + 1), s=(ay.n, ax.n), workers=WORKERS)
+        out = fft.irfft2(prod.reshape(-1, ay.n, ax.n // 2 + 1), s=(ay.n, ax.n))
         _add_blocks(out, ay.step, ax.step, ax.blocks, self.positions, y, x, self.wrap, acc)
         return float(norm)
 
@@ -319,8 +334,8 @@ class PatchSearch:
     """
 
     def __init__(self, sample: F32, patch: int, wrap: bool = False) -> None:
-        # Single precision: twice the speed of double, and the costs stay within about 1e-6 of
-        # the sample's energy, far below any difference that decides a choice.
+        # Single precision: faster than double, and the costs stay within about 1e-6 of the
+        # sample's energy, far below any difference that decides a choice.
         s = np.asarray(sample, dtype=np.float32)
         if s.ndim != 3:
             raise ValueError(f"expected a (H, W, C) feature image, got shape {s.shape}")

@@ -7,14 +7,19 @@ import re
 import shutil
 import sys
 import tempfile
+import threading
+import time
 import webbrowser
 from pathlib import Path
 from typing import Any, TextIO
 
 from .._atomic import HOST_TAG, deferred_interrupt, process_alive
-from .export import export_html
+from ..errors import BtfquiltError
+from ..render.material import RenderMaterial
+from .export import export_html, export_single_file
+from .package import DENSE_FILE, write_dense
 from .server import ViewerServer
-from .site import load_inputs, write_package_of
+from .site import Inputs, load_inputs, write_package_of
 
 __all__ = ["has_browser", "remove_stale_views", "run_export", "run_view", "view_folder"]
 
@@ -66,6 +71,73 @@ def remove_stale_views(folder: str | os.PathLike[str] | None = None) -> list[Pat
     return done
 
 
+class _ViewPackage:
+    """``view``'s render package, written while the server already answers: a request for one
+    of its files waits until it is written, and the dense sample's form is built on the first
+    request for one of its files (the page's toggle), in that request's thread."""
+
+    def __init__(self, folder: Path, inputs: Inputs) -> None:
+        self.folder = folder
+        self.inputs = inputs
+        self._written = threading.Event()
+        self._failed: str | None = None
+        self._stopping = threading.Event()
+        self._dense_lock = threading.Lock()  # one build; later requests wait for it
+        self._dense_done = False
+        self._dense_error: BtfquiltError | None = None
+        self._writing = threading.Lock()  # held while files are written into the folder
+
+    def write(self) -> None:
+        """Write the package, the dense form only announced (in the calling thread)."""
+        try:
+            write_package_of(self.folder, self.inputs, defer_dense=True)
+        except BaseException as e:
+            self._failed = str(e) if isinstance(e, BtfquiltError) else "the viewer is stopping"
+            raise
+        finally:
+            self._written.set()
+
+    def prepare(self, name: str) -> None:
+        """:class:`.server.ViewerServer`'s ``prepare``: wait for the package; build the dense
+        form when ``name`` is one of its files."""
+        while not self._written.wait(0.2):
+            if self._stopping.is_set():
+                raise BtfquiltError("the viewer is stopping")
+        if self._failed is not None:
+            raise BtfquiltError(self._failed)
+        if self.inputs.dense is not None and (
+            name == DENSE_FILE or (name.startswith("dense-") and name.endswith(".bin"))
+        ):
+            self._build_dense()
+
+    def _build_dense(self) -> None:
+        with self._dense_lock:
+            if not self._dense_done:
+                try:
+                    assert self.inputs.dense is not None
+                    dense = RenderMaterial.dense(self.inputs.dense, self.inputs.qmap)
+                    with self._writing:
+                        if self._stopping.is_set():
+                            raise BtfquiltError("the viewer is stopping")
+                        write_dense(self.folder, dense)
+                except BtfquiltError as e:
+                    self._dense_error = e
+                except (OSError, MemoryError) as e:  # a full disk; the folder gone at a stop
+                    why = getattr(e, "strerror", None) or str(e) or type(e).__name__
+                    self._dense_error = BtfquiltError(f"cannot prepare the dense sample ({why})")
+                finally:
+                    self._dense_done = True
+            if self._dense_error is not None:
+                raise self._dense_error
+
+    def stop(self) -> None:
+        """Refuse further requests and wait for a write in progress: no file is written into
+        the folder after this returns."""
+        self._stopping.set()
+        with self._writing:
+            pass
+
+
 def run_view(
     bundle: str,
     *,
@@ -77,10 +149,14 @@ def run_view(
     dense: str | None = None,
     any_sample: bool = False,
 ) -> dict[str, Any]:
-    """Build the render package in a temporary folder (:func:`view_folder`), serve it on
-    127.0.0.1 until Ctrl-C, SIGTERM or SIGHUP (each a KeyboardInterrupt within
-    :func:`btfquilt._progress.ctrl_c_checked`), then remove the folder. The folders that killed
-    runs left are removed first (:func:`remove_stale_views`).
+    """Serve the material on 127.0.0.1 until Ctrl-C, SIGTERM or SIGHUP (each a
+    KeyboardInterrupt within :func:`btfquilt._progress.ctrl_c_checked`), then remove the
+    temporary folder (:func:`view_folder`) that holds its render package.
+
+    The URL is printed once the inputs are checked and the server listens; the package is
+    written after that (the page's requests wait for it), the dense sample's form only when
+    the page asks for it (:class:`_ViewPackage`). The folders that killed runs left are
+    removed first (:func:`remove_stale_views`).
 
     Raises
     ------
@@ -88,15 +164,15 @@ def run_view(
         For a missing or invalid bundle, Quilting Map, mesh or dense sample, or a port that
         cannot be had (before anything is served).
     KeyboardInterrupt
-        For an interrupt while the package is built (the folder is removed).
+        For an interrupt while the package is written (the folder is removed).
     """
     out = out or sys.stdout
     remove_stale_views()
     inputs = load_inputs(bundle, qmap, mesh, dense, any_sample=any_sample)
     tmp = view_folder()
     try:
-        write_package_of(tmp, inputs)
-        server = ViewerServer(tmp, port=port)
+        package = _ViewPackage(tmp, inputs)
+        server = ViewerServer(tmp, port=port, prepare=package.prepare).start()
         try:
             print(
                 f"btfquilt view: {inputs.model.name} at {server.url} (Ctrl-C to stop)",
@@ -105,10 +181,14 @@ def run_view(
             )
             if open_browser and has_browser():
                 webbrowser.open(server.url)
-            server.serve_forever()
-        except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the way to stop it
-            pass
+            package.write()  # an interrupt here ends the command as one (exit 130, 143, 129)
+            try:
+                while True:  # short sleeps: a signal that another thread took is handled here
+                    time.sleep(0.2)
+            except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the way to stop it
+                pass
         finally:
+            package.stop()
             server.shutdown()
     finally:
         with deferred_interrupt():  # a second Ctrl-C must not stop the removal halfway
@@ -117,16 +197,30 @@ def run_view(
 
 
 def run_export(
-    out: str,
     bundle: str,
     *,
+    html: str | None = None,
+    single_file: str | None = None,
     qmap: str | None = None,
     mesh: str | None = None,
     force: bool = False,
-    dense: str | None = None,
+    dense: str | bool = False,
     any_sample: bool = False,
 ) -> dict[str, Any]:
-    """:func:`.export.export_html`."""
+    """:func:`.export.export_html` (``html``, a folder) or :func:`.export.export_single_file`
+    (``single_file``, one HTML file)."""
+    if (html is None) == (single_file is None):
+        raise BtfquiltError("expected one of --html DIR and --single-file PAGE.html")
+    if single_file is not None:
+        if dense is not False:
+            raise BtfquiltError(
+                "a single file holds no dense sample (export --html DIR --dense does)",
+                field="--dense",
+            )
+        return export_single_file(
+            single_file, bundle, qmap=qmap, mesh=mesh, force=force, any_sample=any_sample
+        )
+    assert html is not None
     return export_html(
-        out, bundle, qmap=qmap, mesh=mesh, force=force, dense=dense, any_sample=any_sample
+        html, bundle, qmap=qmap, mesh=mesh, force=force, dense=dense, any_sample=any_sample
     )

@@ -7,7 +7,8 @@ A folder (format ``btfquilt-render-package``, version :data:`PACKAGE_VERSION`, s
     u_NAME.bin                 one raw little-endian file per texture: levels[0] of
                                RenderMaterial.textures[u_NAME] (C order, no header)
     raw-u_NAME.bin             the textures that differ under the identity map (raw sample)
-    dense-u_NAME.bin           the dense sample's textures (its own program), where packaged
+    dense.json                 the dense sample's form (its own program), where packaged:
+    dense-u_NAME.bin           its textures,
     dense-raw-u_NAME.bin       and those that differ under the identity map
     meshes/NAME.json           a mesh: counts, the vertex layout, bounds, its two files
     meshes/NAME.vertices.bin   Mesh.interleaved(): float32, position | normal | tangent | uv
@@ -16,10 +17,15 @@ A folder (format ``btfquilt-render-package``, version :data:`PACKAGE_VERSION`, s
 A texture that several forms or variants share is written once. Only level 0 of a texture is
 written: the renderer uploads ``levels[0]`` and lets GL build the mip chain
 (``generateMipmap``) for ``trilinear`` ones, and so does the page.
+
+The dense form is a file of its own so that it can be written after the rest
+(:func:`write_dense`): ``material.json`` announces it (``variants.dense``: the file and what it
+uploads) and the page fetches it on first use; ``btfquilt view`` builds it only then.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from collections.abc import Mapping
@@ -35,17 +41,21 @@ from ..render.material import MAX_LIGHTS, RenderMaterial, Texture
 from ..render.mesh import VERTEX_ATTRIBUTES, Mesh
 
 __all__ = [
+    "DENSE_FILE",
     "PACKAGE_FORMAT",
     "PACKAGE_VERSION",
     "TEXTURE_FORMATS",
     "mesh_json",
     "texture_bytes",
+    "write_dense",
     "write_mesh",
     "write_package",
 ]
 
 PACKAGE_FORMAT = "btfquilt-render-package"
-PACKAGE_VERSION = 1
+PACKAGE_VERSION = 2
+#: The dense form's description, beside material.json.
+DENSE_FILE = "dense.json"
 #: Per texture format: the little-endian dtype of its file and its channels.
 TEXTURE_FORMATS = {"rgba8": ("u1", 4), "rgba16f": ("<f2", 4), "rgb16f": ("<f2", 3),
                    "rg16ui": ("<u2", 2), "rgba16ui": ("<u2", 4)}  # fmt: skip
@@ -125,23 +135,46 @@ def _same(a: Texture, b: Texture) -> bool:
     )
 
 
+def _texture_key(fmt: str, array: bool, shape: Any, filt: str, wrap: str, data: bytes) -> Any:
+    return (
+        fmt,
+        bool(array),
+        tuple(int(x) for x in shape),
+        filt,
+        wrap,
+        hashlib.sha256(data).digest(),
+    )
+
+
 class _Files:
     """The texture files of a package: one per distinct texture, shared by the forms and
-    variants that hold the same one."""
+    variants that hold the same one (also with the files a package already holds)."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
-        self.written: list[tuple[Texture, dict[str, Any]]] = []
+        self.written: dict[Any, dict[str, Any]] = {}
+
+    @classmethod
+    def of_package(cls, out: Path, doc: Mapping[str, Any]) -> _Files:
+        """The files of the package ``doc`` (its material.json) in ``out``, to share."""
+        files = cls(out)
+        raw = doc["variants"].get("raw", {})
+        for spec in [*doc["textures"].values(), *raw.get("textures", {}).values()]:
+            data = (out / spec["file"]).read_bytes()
+            key = _texture_key(spec["format"], spec["array"], spec["shape"], spec["filter"],
+                               spec["wrap"], data)  # fmt: skip
+            files.written.setdefault(key, spec)
+        return files
 
     def spec(self, name: str, t: Texture, prefix: str = "") -> dict[str, Any]:
-        for u, spec in self.written:
-            if _same(t, u):
-                return spec
         data = texture_bytes(t)
+        key = _texture_key(t.format, t.array, t.levels[0].shape, t.filter, t.wrap, data)
+        if key in self.written:
+            return self.written[key]
         file = f"{prefix}{name}.bin"
         (self.out / file).write_bytes(data)
         spec = _texture_spec(t, file, data)
-        self.written.append((t, spec))
+        self.written[key] = spec
         return spec
 
     def variant(self, prefix: str, mat: RenderMaterial, base: RenderMaterial) -> dict[str, Any]:
@@ -160,6 +193,13 @@ class _Files:
         }
 
 
+def _dumps(doc: Mapping[str, Any], out: Path, name: str) -> str:
+    try:
+        return json.dumps(doc, indent=1, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise BtfquiltError(f"{name} is not JSON-serializable ({e})", path=out) from None
+
+
 def write_package(
     out: str | Path,
     material: RenderMaterial,
@@ -167,6 +207,7 @@ def write_package(
     *,
     raw: RenderMaterial | None = None,
     dense: RenderMaterial | None = None,
+    dense_info: Mapping[str, Any] | None = None,
     initial_mesh: str | None = None,
     info: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
@@ -183,8 +224,11 @@ def write_package(
         that differ are written as the ``raw`` variant.
     dense : RenderMaterial, optional
         The dense sample on the same map (``RenderMaterial.dense(btf, qmap)``): written as the
-        ``dense`` variant, a program of its own (with its own ``raw`` variant when ``raw`` is
-        given).
+        ``dense`` variant (:func:`write_dense`), a program of its own (with its own ``raw``
+        variant when ``raw`` is given).
+    dense_info : mapping, optional
+        Instead of ``dense``: the dense form's ``info`` (its ``gpu_bytes_total`` at least), to
+        announce a dense variant that :func:`write_dense` writes later.
     initial_mesh : str, optional
         The mesh shown first (default: the first).
     info : mapping, optional
@@ -201,6 +245,8 @@ def write_package(
     initial = initial_mesh if initial_mesh is not None else next(iter(meshes))
     if initial not in meshes:
         raise BtfquiltError(f"{initial!r} is not one of {list(meshes)}", field="mesh")
+    if dense is not None and dense_info is not None:
+        raise BtfquiltError("expected the dense form or its announcement, not both", field="dense")
     files = _Files(out)
     textures = {name: files.spec(name, t) for name, t in material.textures.items()}
     variants: dict[str, Any] = {}
@@ -214,17 +260,9 @@ def write_package(
             "uv_scale": [wq / wr, hq / hr],
             "info": {"output": list(raw.qmap.size), "gpu_bytes_total": raw.info["gpu_bytes_total"]},
         }
-    if dense is not None:
-        if not dense.is_dense or not np.array_equal(dense.qmap.indices, material.qmap.indices):
-            raise BtfquiltError("expected the dense form on the same Quilting Map", field="dense")
-        variants["dense"] = {
-            "defines": dict(dense.defines),
-            "uniforms": {k: _uniform(v) for k, v in dense.uniforms.items()},
-            "textures": {name: files.spec(name, t, "dense-") for name, t in dense.textures.items()},
-            "info": dense.info,
-        }
-        if raw is not None:
-            variants["dense"]["raw"] = files.variant("dense-raw-", dense.remapped(raw.qmap), dense)
+    if dense is not None or dense_info is not None:
+        announced = dense.info if dense is not None else dense_info
+        variants["dense"] = {"file": DENSE_FILE, "info": dict(announced or {})}
     mesh_dir = out / "meshes"
     mesh_dir.mkdir(exist_ok=True)
     mesh_list = []
@@ -249,9 +287,36 @@ def write_package(
         "initial_mesh": initial,
         "info": {**material.info, **(info or {})},
     }
-    try:
-        text = json.dumps(doc, indent=1, allow_nan=False)
-    except (TypeError, ValueError) as e:
-        raise BtfquiltError(f"material.json is not JSON-serializable ({e})", path=out) from None
-    (out / "material.json").write_text(text)
+    (out / "material.json").write_text(_dumps(doc, out, "material.json"))
+    if dense is not None:
+        write_dense(out, dense)
     return doc
+
+
+def write_dense(out: str | Path, dense: RenderMaterial) -> dict[str, Any]:
+    """Write the dense form into the package in ``out`` (its material.json written already):
+    its textures, those that differ on the identity map where the package has a ``raw``
+    variant, then ``dense.json`` last (the page asks for that file first).
+
+    Returns
+    -------
+    dict
+        The content of ``dense.json``: ``defines``, ``uniforms``, ``textures``, ``info`` and
+        ``raw`` (the textures and uniforms that differ on the identity map).
+    """
+    out = Path(out)
+    doc = json.loads((out / "material.json").read_text())
+    qmap = (out / doc["textures"]["u_qmap"]["file"]).read_bytes()
+    if not dense.is_dense or texture_bytes(dense.textures["u_qmap"]) != qmap:
+        raise BtfquiltError("expected the dense form on the same Quilting Map", field="dense")
+    files = _Files.of_package(out, doc)
+    variant: dict[str, Any] = {
+        "defines": dict(dense.defines),
+        "uniforms": {k: _uniform(v) for k, v in dense.uniforms.items()},
+        "textures": {name: files.spec(name, t, "dense-") for name, t in dense.textures.items()},
+        "info": dense.info,
+    }
+    if "raw" in doc["variants"]:  # the raw variant is the identity map
+        variant["raw"] = files.variant("dense-raw-", dense.remapped(None), dense)
+    (out / DENSE_FILE).write_text(_dumps(variant, out, DENSE_FILE))
+    return variant

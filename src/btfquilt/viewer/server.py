@@ -2,11 +2,12 @@
 
 It serves the page (``/`` is ``index.html``), ``/app/...`` (the page's modules), ``/shaders/...``
 (the GLSL files of btfquilt.render, from the package itself) and ``/package/...`` (the render
-package built at start). A request is refused (404, the same answer for every refusal) unless it
-names a plain file inside one of these folders with a known type: no directory listing, no
-``..`` or dot segments (also percent-encoded), no symbolic links, no backslashes or NUL bytes.
-``Host`` must name the loopback address (no DNS rebinding). Every response, errors included,
-carries ``nosniff``, a content security policy of 'self' and the rest of :data:`SECURITY_HEADERS`.
+package; a request for one of its files first waits for ``prepare``, which may build it). A request
+is refused (404, the same answer for every refusal) unless it names a plain file inside one of
+these folders with a known type: no directory listing, no ``..`` or dot segments (also
+percent-encoded), no symbolic links, no backslashes or NUL bytes. ``Host`` must name the loopback
+address (no DNS rebinding). Every response, errors included, carries ``nosniff``, a content
+security policy of 'self' and the rest of :data:`SECURITY_HEADERS`.
 
 Hostile clients are bounded: at most ``max_threads`` connections are handled at once (the rest
 wait in a listen backlog of 256); a request's line and headers must arrive within ``timeout``
@@ -24,6 +25,7 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Callable
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -76,6 +78,7 @@ class _Server(ThreadingHTTPServer):
     index: Path
     error: str | None
     host_names: set[str]
+    prepare: Callable[[str], None] | None
 
     def __init__(self, address: tuple[str, int], timeout: float, max_threads: int) -> None:
         self.idle_timeout = timeout
@@ -235,6 +238,14 @@ class _Handler(BaseHTTPRequestHandler):
             body = error_page("cannot show the material", self.server.error)
             self._send(HTTPStatus.INTERNAL_SERVER_ERROR, body, CONTENT_TYPES[".html"], head)
             return
+        prepare = self.server.prepare
+        if prepare is not None and path.startswith("/package/"):
+            try:
+                prepare(path.removeprefix("/package/"))
+            except BtfquiltError as e:
+                body = error_page("cannot show the material", str(e))
+                self._send(HTTPStatus.INTERNAL_SERVER_ERROR, body, CONTENT_TYPES[".html"], head)
+                return
         f = self._resolve(path)
         if f is None:
             self._refuse(HTTPStatus.NOT_FOUND, head)
@@ -276,6 +287,10 @@ class ViewerServer:
         closed unanswered), and that a client may stop reading an answer.
     max_threads : int
         Connections handled at once; more wait in the listen backlog.
+    prepare : callable, optional
+        Called with the path inside the package (``dense.json``) before a file of it is
+        served, from the request's thread: it may wait for the file or build it; a
+        BtfquiltError it raises is answered 500 with its message.
 
     Raises
     ------
@@ -292,6 +307,7 @@ class ViewerServer:
         host: str = LOOPBACK,
         timeout: float = 5.0,
         max_threads: int = 32,
+        prepare: Callable[[str], None] | None = None,
     ) -> None:
         if host not in (LOOPBACK, "localhost"):
             raise BtfquiltError(f"serves the loopback address only, got {host!r}", field="host")
@@ -313,6 +329,7 @@ class ViewerServer:
         self.httpd.roots = roots
         self.httpd.index = STATIC / "index.html"
         self.httpd.error = error
+        self.httpd.prepare = prepare
         self.port = int(self.httpd.server_address[1])
         self.httpd.host_names = {f"{LOOPBACK}:{self.port}", f"localhost:{self.port}"}
         self._thread: threading.Thread | None = None

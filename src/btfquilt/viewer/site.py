@@ -11,24 +11,34 @@ work in either::
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..btf import BTF
+from ..btf import BTF, store_bytes
+from ..compress.bundle import open_bundle
+from ..compress.config import RATIO_DEFINITION, compression_ratio, payload_bytes
 from ..compress.model import CompressedBTF
 from ..errors import BtfquiltError
+from ..quilting_map import QuiltingMap
 from ..render import glsl
-from ..render.material import REALTIME_COMPONENTS, RenderMaterial
+from ..render.material import REALTIME_COMPONENTS, VIEW_FACES_RES, RenderMaterial, dense_layout
 from ..render.mesh import BUILTIN_MESHES, Mesh, builtin, get_mesh
-from ..render.scene import check_map_sample, open_dense, recorded_dense
-from ..synth.quilting_map import QuiltingMap
+from ..render.scene import check_map_sample, open_dense, recorded_dense, warn_identity_map
 from .package import write_package
 
-__all__ = ["SHADERS", "STATIC", "Inputs", "load_inputs", "write_package_of", "write_site"]
+__all__ = [
+    "SHADERS",
+    "STATIC",
+    "Inputs",
+    "dense_upload_bytes",
+    "load_inputs",
+    "render_materials",
+    "write_package_of",
+    "write_site",
+]
 
 STATIC = Path(__file__).parent / "static"
 SHADERS = Path(glsl.__file__).parent / "shaders"
@@ -41,7 +51,7 @@ _MODEL_KEYS = ("basis", "light_order", "transfer", "view_stage", "texel_stage", 
 class Inputs:
     """What the page shows: the material, its Quilting Map, the meshes, the information."""
 
-    model: Any  # CompressedBTF
+    model: CompressedBTF
     qmap: QuiltingMap | None
     qmap_source: str  # 'bundle', 'file' or 'identity'
     meshes: dict[str, Mesh]
@@ -50,23 +60,9 @@ class Inputs:
     dense: BTF | None = None  # the dense sample, where available
 
 
-def _bundle_qmap(path: Path) -> QuiltingMap | None:
-    """The bundle's own Quilting Map, where the bundle format has one."""
-    from ..compress import bundle
-
-    load = getattr(bundle, "load_quilting_map", None)
-    if load is None:
-        return None
-    qm = load(path)
-    return qm if isinstance(qm, QuiltingMap) else None
-
-
-def _metrics(path: Path) -> dict[str, Any]:
-    try:
-        man = json.loads((path / "manifest.json").read_text())
-        metrics = man.get("extra", {}).get("metrics", {})
-    except (OSError, ValueError, AttributeError):
-        return {}
+def _metrics(extra: dict[str, Any]) -> dict[str, Any]:
+    """The compression report the bundle carries (``extra.metrics``), {} when it has none."""
+    metrics = extra.get("metrics")
     return metrics if isinstance(metrics, dict) else {}
 
 
@@ -78,31 +74,30 @@ def load_inputs(
     bundle: str | os.PathLike[str],
     qmap: str | os.PathLike[str] | None = None,
     mesh: str | os.PathLike[str] | None = None,
-    dense: str | os.PathLike[str] | None = None,
+    dense: str | os.PathLike[str] | bool | None = None,
     *,
     any_sample: bool = False,
 ) -> Inputs:
     """Open the bundle, the Quilting Map, the meshes and the dense sample, validating them.
 
     The Quilting Map: ``qmap`` when given (made from this bundle's material, its
-    ``sample_hash`` checked, unless ``any_sample``), else the bundle's own (when the bundle
-    format holds one), else the identity map (the raw sample). ``mesh``: a built-in name or a
-    mesh file, shown first (default 'plane'); the built-ins are always offered. The dense
-    sample (for the page's toggle): ``dense`` when given, else the store the bundle records as
-    its input (``provenance.input``) where it exists, matches and fits, else none.
+    ``sample_hash`` checked, unless ``any_sample``), else the bundle's own, else the identity
+    map (the raw sample, with a warning). ``mesh``: a built-in name or a mesh file, shown
+    first (default 'plane'); the built-ins are always offered. The dense sample (for the page's
+    toggle): ``dense`` when it names a store; None: the store the bundle records as its input
+    (``provenance.input``) where it exists, matches and fits, else none; True: that store, an
+    error where there is none; False: none.
 
     Raises
     ------
     BtfquiltError
         For a missing or invalid bundle, Quilting Map, mesh file or ``dense`` store.
     """
-    from ..btf import store_bytes
-    from ..compress import load_bundle
-
     path = Path(bundle)
     if not path.exists():
         raise BtfquiltError("no such material bundle", path=path)
-    model = load_bundle(path)
+    opened = open_bundle(path)
+    model = opened.model
     source = "identity"
     qm: QuiltingMap | None = None
     if qmap is not None:
@@ -110,9 +105,11 @@ def load_inputs(
         if not any_sample:
             check_map_sample(qm, model, path, qmap)
     else:
-        qm = _bundle_qmap(path)
+        qm = opened.quilting_map()
         if qm is not None:
             source = "bundle"
+        else:
+            warn_identity_map(path, model.size)
     if qm is not None and qm.sample_shape != tuple(model.size):
         raise BtfquiltError(
             f"the Quilting Map indexes a {qm.sample_shape[0]}x{qm.sample_shape[1]} sample, the "
@@ -127,12 +124,11 @@ def load_inputs(
     else:
         meshes[CUSTOM_MESH] = get_mesh(spec)
         initial = CUSTOM_MESH
-    sample, dense_info = _dense(model, dense)
-    metrics = _metrics(path)
+    sample, dense_info = _dense(model, dense, path)
+    metrics = _metrics(opened.extra)
     h, w = model.size
-    dense_bytes = _number(metrics.get("input_bytes_dense_8bit")) or float(
-        len(model.views) * len(model.lights) * h * w * 3
-    )
+    shape = (len(model.views), len(model.lights), h, w, 3)
+    payload = payload_bytes(model.config, shape)
     on_disk = store_bytes(path)
     map_meta: dict[str, Any] = {}
     if qm is not None:
@@ -145,7 +141,9 @@ def load_inputs(
         "light_set": model.lights.name,
         "model": {k: v for k, v in model.config.as_dict().items() if k in _MODEL_KEYS},
         "bundle_bytes": on_disk,
-        "ratio": round(dense_bytes / max(on_disk, 1), 2),
+        "payload_bytes": payload,
+        "ratio": compression_ratio(shape, payload),
+        "ratio_definition": RATIO_DEFINITION,
         "psnr": _number(metrics.get("psnr")),
         "psnr_heldout": _number(metrics.get("psnr_heldout")),
         "quilting_map": {
@@ -159,16 +157,27 @@ def load_inputs(
 
 
 def _dense(
-    model: CompressedBTF, store: str | os.PathLike[str] | None
+    model: CompressedBTF, store: str | os.PathLike[str] | bool | None, bundle: Path
 ) -> tuple[BTF | None, dict[str, Any]]:
     """The dense sample and what the page says about it: ``source`` ('file' or 'bundle') and
     ``path`` (the store's name: an export does not tell where files were), or ``unavailable``
-    (why there is none)."""
-    if store is not None:
+    (why there is none). ``store``: as :func:`load_inputs` takes ``dense``."""
+    if store is False:
+        return None, {"unavailable": "left out of this export (export --html --dense has it)"}
+    if store is not None and store is not True:
         return open_dense(store, model), {"source": "file", "path": Path(store).name}
     recorded = recorded_dense(model)
     if recorded is None:
+        if store is True:
+            raise BtfquiltError(
+                "the bundle records no input store that still exists (provenance.input); "
+                "give --dense STORE.btf.zarr",
+                path=bundle,
+                field="dense",
+            )
         return None, {"unavailable": "no dense sample: give one with --dense STORE.btf.zarr"}
+    if store is True:
+        return open_dense(recorded, model), {"source": "bundle", "path": recorded.name}
     try:
         return open_dense(recorded, model), {"source": "bundle", "path": recorded.name}
     except BtfquiltError as e:  # the bundle's own input is optional: the page says why not
@@ -176,22 +185,45 @@ def _dense(
         return None, {"unavailable": f"the bundle's input {recorded.name} cannot be shown: {why}"}
 
 
-def write_package_of(out: Path, inputs: Inputs) -> dict[str, Any]:
-    """Build the render materials (the map and the identity map) and write the package."""
+def render_materials(inputs: Inputs) -> tuple[RenderMaterial, RenderMaterial | None]:
+    """The render materials of the map and of the identity map (None on the identity map
+    already: there is no other raw sample to show)."""
     mat = RenderMaterial.build(inputs.model, inputs.qmap, components=REALTIME_COMPONENTS)
-    # On the identity map already, there is no other raw sample to show.
     raw = (
         None
         if inputs.qmap is None
         else RenderMaterial.build(inputs.model, None, components=REALTIME_COMPONENTS)
     )
-    dense = None if inputs.dense is None else RenderMaterial.dense(inputs.dense, inputs.qmap)
+    return mat, raw
+
+
+def dense_upload_bytes(sample: BTF, material: RenderMaterial) -> int:
+    """The bytes that ``RenderMaterial.dense(sample, qmap)`` uploads, from its layout alone
+    (without reading the sample): the atlas of half floats, the light directions' faces, and
+    the view faces and Quilting Map it shares with ``material`` (the same model's views)."""
+    cols, rows, layers = dense_layout(sample.shape, path=sample.path)
+    _v, _l, h, w, _c = sample.shape
+    shared = sum(material.textures[k].nbytes for k in ("u_view_faces", "u_qmap"))
+    return layers * rows * h * cols * w * 3 * 2 + VIEW_FACES_RES**2 * 4 * 2 + shared
+
+
+def write_package_of(out: Path, inputs: Inputs, *, defer_dense: bool = False) -> dict[str, Any]:
+    """Build the render materials (the map and the identity map) and write the package; the
+    dense sample's form too, unless ``defer_dense``: then it is only announced, for
+    :func:`.package.write_dense` to write when the page asks for it."""
+    mat, raw = render_materials(inputs)
+    dense, dense_info = None, None
+    if inputs.dense is not None and defer_dense:
+        dense_info = {"gpu_bytes_total": dense_upload_bytes(inputs.dense, mat)}
+    elif inputs.dense is not None:
+        dense = RenderMaterial.dense(inputs.dense, inputs.qmap)
     return write_package(
         out,
         mat,
         inputs.meshes,
         raw=raw,
         dense=dense,
+        dense_info=dense_info,
         initial_mesh=inputs.initial_mesh,
         info=inputs.info,
     )

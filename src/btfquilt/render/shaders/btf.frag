@@ -3,6 +3,8 @@
 // display transform. u_output selects what is written: 0 display sRGB, 1 linear radiance, 2 the
 // inputs of the decode (st, lod) for tests, 3 the tangent-space view vector, 4 the first light's.
 // u_overlay: 0 none, 1 the Quilting Map as false colour, 2 the seam map.
+// u_fill_color (the viewer's fill light; zero, none, elsewhere): a light below a point's horizon
+// is replaced there by a light from the camera's direction of this irradiance (per light).
 
 #include "decode.glsl"
 #include "tonemap.glsl"
@@ -15,6 +17,7 @@ uniform int u_light_count;
 uniform vec3 u_light_color[MAX_LIGHTS];   // colour times intensity
 uniform int u_output;
 uniform int u_overlay;
+uniform vec3 u_fill_color[MAX_LIGHTS];
 
 out vec4 frag_color;
 
@@ -43,13 +46,18 @@ void main()
 
     vec3 lights[MAX_LIGHTS];
     int n = min(u_light_count, MAX_LIGHTS);
-    for (int l = 0; l < MAX_LIGHTS; ++l) lights[l] = normalize(v_light_ts[l]);
+    vec3 toward_camera = normalize(v_view_ts);
+    for (int l = 0; l < MAX_LIGHTS; ++l) {
+        vec3 d = normalize(v_light_ts[l]);
+        lights[l] = d.z > 0.0 ? d : toward_camera;   // below the horizon: the fill's direction
+    }
     vec3 e[MAX_LIGHTS];
     btf_eval(v_view_ts, lights, n, e);
     vec3 radiance = vec3(0.0);
     for (int l = 0; l < MAX_LIGHTS; ++l) {
-        if (l >= n || lights[l].z <= 0.0) continue;   // unused, or below the surface
-        radiance += u_light_color[l] * e[l] / dot(v_light_ts[l], v_light_ts[l]);
+        if (l >= n) continue;
+        if (v_light_ts[l].z > 0.0) radiance += u_light_color[l] * e[l] / dot(v_light_ts[l], v_light_ts[l]);
+        else if (u_fill_color[l] != vec3(0.0)) radiance += u_fill_color[l] * e[l];   // below: the fill
     }
     if (u_output == 1) { frag_color = vec4(radiance, 1.0); return; }
     vec3 c = tonemap(radiance);

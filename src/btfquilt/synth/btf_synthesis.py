@@ -4,23 +4,36 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image, ImageDraw, ImageFont
 
+from .._blas import single_threaded
+from .._progress import progress_bar
 from ..color import to_uint8
 from ..compress import CompressedBTF
-from ..directions import from_theta_phi
+from ..directions import DirectionSet, from_theta_phi
 from ..errors import BtfquiltError
+from ..quilting_map import QuiltingMap
 from .features import FEATURES, btf_features, metric_features
-from .image import SEAM_COLOUR
-from .metrics import seam_ratio
-from .quilt import quilt, random_tiling
-from .quilting_map import QuiltingMap
+from .quilt import quilt, random_tiling, seam_ratio_against_random
+from .seam_visibility import seam_ratio
 
-__all__ = ["PREVIEW_PAIRS", "btf_seam_ratio", "preview", "render_pair", "synthesize"]
+if TYPE_CHECKING:
+    from PIL import Image
+
+__all__ = [
+    "PREVIEW_PAIRS",
+    "SEAM_SAMPLES",
+    "btf_seam_ratio",
+    "btf_seam_ratio_against_random",
+    "preview",
+    "reconstructed_samples",
+    "render_pair",
+    "seam_samples",
+    "synthesize",
+]
 
 MATCH_CHANNELS = 8  # leading metric features the search matches on
 
@@ -55,16 +68,14 @@ def synthesize(
         :func:`~.features.metric_features`: every view and light sample weighs the same, as in
         the seam ratio) or ``"paper"`` (:func:`~.features.btf_features`, equation 1: the
         low-order light coefficients of the views within ``max_theta_deg``, the top view
-        heaviest, ``bands`` bands). Measured on the built-in materials (64 -> 256, 32-texel
-        patches, the other settings the defaults), the metric features lower the seam ratio by
-        4 to 25 % (the seam ratio weighs every view and light alike; the paper's features see
-        the near-top views and the low orders only), for 0.05 s more on a 64x64 sample.
+        heaviest, ``bands`` bands). The metric features give lower seam ratios: the seam
+        ratio weighs every view and light alike, the paper's features see the near-top views
+        and the low orders only.
     channels : int
         Principal axes kept, for either kind: the cut is priced on all of them.
     match_channels : int, optional
         The leading axes the patch search matches on (default: 8 of the metric features, all
-        of the paper's). On the built-in materials matching on 8 of 16 leaves the seam ratio
-        as it is (within the spread over seeds) and halves the cost of the search.
+        of the paper's): the leading axes decide the match, the rest only the cut.
 
     Returns the map and a report: features used and seconds taken by each step.
     """
@@ -105,17 +116,62 @@ def synthesize(
     return qm, report
 
 
-def _views(model: CompressedBTF, step: int) -> Iterator[NDArray[np.float32]]:
+#: The seam ratio of a BTF is measured on this many of its view samples and as many of its light
+#: samples (all of a table that has fewer), spread evenly through each table
+#: (:func:`seam_samples`): 16 x 16 of UBO2003's 81 x 81 pairs, a 64 x 64 sample in a fraction
+#: of a second.
+SEAM_SAMPLES = 16
+
+
+def seam_samples(count: int, samples: int | None = SEAM_SAMPLES) -> NDArray[np.intp]:
+    """Which of ``count`` direction samples the seam ratio is measured on: ``samples`` of them
+    evenly spread through the table, the first and the last included (every one for None)."""
+    if samples is None or samples >= count:
+        return np.arange(count)
+    if samples < 1:
+        raise BtfquiltError(f"expected at least 1 sample, got {samples}", field="samples")
+    return np.unique(np.linspace(0, count - 1, samples).round().astype(np.intp))
+
+
+def reconstructed_samples(
+    model: CompressedBTF, samples: int | None = SEAM_SAMPLES, *, progress: bool | None = False
+) -> Iterator[NDArray[np.float32]]:
+    """``model``'s view/light samples reconstructed, view by view (``samples`` of the views and
+    of the lights, as :func:`seam_samples` picks them; None: all): blocks of (H, W, 3 L'),
+    what the seam ratio is measured on. ``progress``: a bar over the views (None: on a
+    terminal)."""
     h, w = model.size
     lights = model.lights
-    for v in range(0, len(model.views), step):
-        img = model.reconstruct_view(v, lights)  # (L, H, W, 3)
-        yield img[::step].transpose(1, 2, 0, 3).reshape(h, w, -1)
+    chosen = seam_samples(len(lights), samples)
+    if len(chosen) < len(lights):
+        lights = DirectionSet(f"{lights.name}[{len(chosen)}]", lights.vectors[chosen])
+    views = seam_samples(len(model.views), samples)
+    for v in progress_bar(views, desc="seam ratio", unit="view", enabled=progress):
+        img = model.reconstruct_view(int(v), lights)  # (L', H, W, 3)
+        yield img.transpose(1, 2, 0, 3).reshape(h, w, -1)
 
 
-def btf_seam_ratio(model: CompressedBTF, qm: QuiltingMap, step: int = 1) -> float:
-    """The seam ratio over the reconstructed view/light samples (every ``step``-th of each)."""
-    return seam_ratio(qm, _views(model, step))
+@single_threaded  # many small products, each waiting for a thread team on a busy machine
+def btf_seam_ratio(
+    model: CompressedBTF, qm: QuiltingMap, samples: int | None = SEAM_SAMPLES
+) -> float:
+    """The seam ratio over the reconstructed view/light samples (``samples`` of each, as
+    :func:`seam_samples` picks them; None: all)."""
+    return seam_ratio(qm, reconstructed_samples(model, samples))
+
+
+@single_threaded
+def btf_seam_ratio_against_random(
+    model: CompressedBTF,
+    qm: QuiltingMap,
+    samples: int | None = SEAM_SAMPLES,
+    *,
+    progress: bool | None = False,
+) -> tuple[float, float]:
+    """The seam ratio of ``qm`` and that of random tiling of its grid
+    (:func:`~.quilt.seam_ratio_against_random`) over the reconstructed view/light samples, as
+    :func:`btf_seam_ratio` measures it; ``progress``: a bar (None: on a terminal)."""
+    return seam_ratio_against_random(qm, reconstructed_samples(model, samples, progress=progress))
 
 
 def render_pair(
@@ -137,6 +193,10 @@ def preview(
 ) -> Image.Image:
     """Rows: the synthesized texture, the same with its seams, random tiling of the same sample
     (no matching, no cut); columns: view/light pairs. One exposure for all."""
+    from PIL import Image, ImageDraw, ImageFont  # only where a preview is drawn
+
+    from .image import SEAM_COLOUR
+
     samples = [render_pair(model, v, li) for _, v, li in pairs]
     exposure = 0.9 / max(
         float(np.percentile(np.concatenate([s.ravel() for s in samples]), 99.5)), 1e-6

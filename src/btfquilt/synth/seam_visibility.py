@@ -7,15 +7,15 @@ the sample. 1.0 means the seams are as smooth as the material itself.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .quilting_map import QuiltingMap
+from ..quilting_map import QuiltingMap
 
-__all__ = ["seam_ratio"]
+__all__ = ["seam_ratio", "seam_ratios"]
 
 
 def seam_ratio(qm: QuiltingMap, values: NDArray[Any] | Iterable[NDArray[Any]]) -> float:
@@ -28,10 +28,21 @@ def seam_ratio(qm: QuiltingMap, values: NDArray[Any] | Iterable[NDArray[Any]]) -
         Whatever the texels hold: RGB, coefficients, or, block by block, the view/light samples
         of a BTF (the squared differences are summed over all blocks' channels).
     """
+    return seam_ratios([qm], values)[0]
+
+
+def seam_ratios(
+    maps: Sequence[QuiltingMap], values: NDArray[Any] | Iterable[NDArray[Any]]
+) -> list[float]:
+    """The seam ratio of each of ``maps`` (of one sample) on ``values`` (as for
+    :func:`seam_ratio`), in one pass over them."""
     blocks = [values] if isinstance(values, np.ndarray) else values
-    a, b = qm.seam_pairs()
-    ia, ib = qm.indices[a[:, 0], a[:, 1]], qm.indices[b[:, 0], b[:, 1]]
-    seam = inside = 0.0
+    pairs = []
+    for qm in maps:
+        a, b = qm.seam_pairs()
+        pairs.append((qm.indices[a[:, 0], a[:, 1]], qm.indices[b[:, 0], b[:, 1]]))
+    seams = [0.0] * len(maps)
+    inside = 0.0
     n_inside = 0
     for block in blocks:
         v = np.asarray(block, dtype=np.float32)
@@ -39,12 +50,15 @@ def seam_ratio(qm: QuiltingMap, values: NDArray[Any] | Iterable[NDArray[Any]]) -
         dx, dy = v[:, 1:] - v[:, :-1], v[1:] - v[:-1]
         inside += float(np.sum(dx.astype(np.float64) ** 2) + np.sum(dy.astype(np.float64) ** 2))
         n_inside = dx.shape[0] * dx.shape[1] + dy.shape[0] * dy.shape[1]
-        for s in range(0, len(a), 4096):
-            d = (
-                v[ia[s : s + 4096, 0], ia[s : s + 4096, 1]]
-                - v[ib[s : s + 4096, 0], ib[s : s + 4096, 1]]
-            )
-            seam += float(np.sum(d.astype(np.float64) ** 2))
-    if len(a) == 0:
-        return 0.0
-    return (seam / len(a)) / max(inside / max(n_inside, 1), 1e-30)
+        for k, (ia, ib) in enumerate(pairs):
+            for s in range(0, len(ia), 4096):
+                d = (
+                    v[ia[s : s + 4096, 0], ia[s : s + 4096, 1]]
+                    - v[ib[s : s + 4096, 0], ib[s : s + 4096, 1]]
+                )
+                seams[k] += float(np.sum(d.astype(np.float64) ** 2))
+    mean_inside = max(inside / max(n_inside, 1), 1e-30)
+    return [
+        0.0 if len(ia) == 0 else (seam / len(ia)) / mean_inside
+        for seam, (ia, _) in zip(seams, pairs, strict=True)
+    ]

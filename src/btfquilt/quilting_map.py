@@ -32,8 +32,8 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from .._atomic import atomic_file
-from ..errors import BtfquiltError
+from ._atomic import atomic_file, kind_of
+from .errors import BtfquiltError
 
 __all__ = ["FORMAT_VERSION", "QuiltingMap", "sample_hash"]
 
@@ -191,10 +191,12 @@ class QuiltingMap:
             f.seek(0)
             try:
                 z = zipfile.ZipFile(f)
-            except Exception as e:  # zipfile raises many types on a corrupt archive
+            except Exception:  # zipfile raises many types on a corrupt archive
+                what = kind_of(path)
+                if what is None or what == "a zip archive":
+                    what = "a damaged zip archive, or none"
                 raise BtfquiltError(
-                    f"not a Quilting Map file (not a zip archive: {type(e).__name__}: {e})",
-                    path=path,
+                    f"not a Quilting Map file (.qmap.npz): {what}", path=path
                 ) from None
             with z:
                 infos = _map_members(z, path, size)
@@ -274,14 +276,15 @@ def _open_regular(path: Path) -> Iterator[BinaryIO]:
     except FileNotFoundError:
         raise BtfquiltError("no such file", path=path) from None
     except IsADirectoryError:
-        raise BtfquiltError("a folder, not a Quilting Map file (.qmap.npz)", path=path) from None
+        what = kind_of(path) or "a folder"
+        raise BtfquiltError(f"not a Quilting Map file (.qmap.npz): {what}", path=path) from None
     except OSError as e:
         raise BtfquiltError(f"cannot read ({e.strerror or e})", path=path) from None
     try:
         mode = os.fstat(fd).st_mode
         if not stat.S_ISREG(mode):
-            what = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
-            raise BtfquiltError(f"{what}; expected a Quilting Map file (.qmap.npz)", path=path)
+            what = (kind_of(path) or "a folder") if stat.S_ISDIR(mode) else "not a regular file"
+            raise BtfquiltError(f"not a Quilting Map file (.qmap.npz): {what}", path=path)
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
         f = os.fdopen(fd, "rb")
