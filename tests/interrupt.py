@@ -27,7 +27,9 @@ from collections.abc import Callable, Iterator
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
-def _default_stop_signals() -> None:
+def default_stop_signals() -> None:
+    """In a child: the stop signals' default actions (pytest-xdist's workers ignore Ctrl-C, and
+    an ignored signal stays ignored across exec)."""
     for s in STOP_SIGNALS:
         signal.signal(s, signal.SIG_DFL)
 
@@ -36,7 +38,7 @@ def _default_stop_signals() -> None:
 def interruptible(cmd: list[str], **kw) -> Iterator[subprocess.Popen]:
     """``subprocess.Popen(cmd, **kw)`` with the stop signals at their default disposition in
     the child, killed (if still running) and its pipes closed when the block ends."""
-    proc = subprocess.Popen(cmd, preexec_fn=_default_stop_signals, **kw)
+    proc = subprocess.Popen(cmd, preexec_fn=default_stop_signals, **kw)
     try:
         yield proc
     finally:
@@ -59,7 +61,7 @@ class OnTerminal:
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
         try:
             self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=slave,
-                                         stderr=slave, preexec_fn=_default_stop_signals,
+                                         stderr=slave, preexec_fn=default_stop_signals,
                                          **kw)  # fmt: skip
         except BaseException:
             os.close(master)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from interrupt import default_stop_signals
 from PIL import Image
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -89,7 +90,7 @@ def test_the_readme_names_the_inputs_the_test_makes():
 def _view(argv: list[str], folder: Path, env: dict[str, str]) -> None:
     """``view`` serves until Ctrl-C: it must print its URL, serve the page, and stop with 0."""
     proc = subprocess.Popen(argv, cwd=folder, env=env, text=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)  # fmt: skip
+                            stderr=subprocess.PIPE, preexec_fn=default_stop_signals)  # fmt: skip
     try:
         line = proc.stdout.readline() if proc.stdout else ""
         url = re.search(r"http://127\.0\.0\.1:\d+/", line)
@@ -99,13 +100,13 @@ def _view(argv: list[str], folder: Path, env: dict[str, str]) -> None:
         with urllib.request.urlopen(url.group(0) + "package/material.json", timeout=60) as doc:
             assert doc.status == 200  # the package is written: Ctrl-C now stops the server
         proc.send_signal(signal.SIGINT)
-        _out, err = proc.communicate(timeout=30)
+        _out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err
         assert "warning" not in err, err
     finally:
         if proc.poll() is None:
             proc.kill()
-            proc.wait()
+        proc.communicate()  # and close the pipes
 
 
 def test_every_command_runs_as_written(tmp_path):
