@@ -19,12 +19,26 @@ import re
 import signal
 import struct
 import subprocess
+import sys
 import termios
 import threading
 import time
 from collections.abc import Callable, Iterator
 
+import pytest
+
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def dead_pid() -> int:
+    """The pid of a process that has just exited (skips the test if it was taken again)."""
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    try:
+        os.kill(p.pid, 0)
+    except ProcessLookupError:
+        return p.pid
+    pytest.skip(f"pid {p.pid} was taken again at once")
 
 
 def default_stop_signals() -> None:

@@ -8,14 +8,13 @@ import os
 import re
 import shutil
 import signal
-import subprocess
 import sys
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from interrupt import OnTerminal, bar_count
+from interrupt import OnTerminal, bar_count, dead_pid
 from PIL import Image
 
 from btfquilt import _atomic
@@ -332,16 +331,6 @@ def test_sigterm_and_sighup_clean_up_like_ctrl_c(tmp_path, signum):
 # -- what a killed run left ---------------------------------------------------------------------
 
 
-def _dead_pid() -> int:
-    p = subprocess.Popen([sys.executable, "-c", "pass"])
-    p.wait()
-    try:
-        os.kill(p.pid, 0)
-    except ProcessLookupError:
-        return p.pid
-    pytest.skip(f"pid {p.pid} was taken again at once")
-
-
 def _left_by(pid: int, path: Path, what: str = "tmp") -> Path:
     """A temporary name of :func:`temporary_path` for ``path``, as process ``pid`` made it."""
     name = _atomic.temporary_path(path).name
@@ -350,7 +339,7 @@ def _left_by(pid: int, path: Path, what: str = "tmp") -> Path:
 
 
 def test_a_killed_runs_leftovers_are_removed_by_the_next_run(tmp_path, capsys):
-    dead, live = _dead_pid(), os.getpid()
+    dead, live = dead_pid(), os.getpid()
     out = tmp_path / "S.btf.zarr"
     stale = _left_by(dead, out)
     stale.mkdir()
@@ -374,7 +363,7 @@ def test_a_killed_runs_leftovers_are_removed_by_the_next_run(tmp_path, capsys):
 
 
 def test_a_replacement_cut_short_is_undone_or_finished(tmp_path):
-    dead = _dead_pid()
+    dead = dead_pid()
     # Killed after moving the old output aside, before the new one got in place: put back.
     back = tmp_path / "a.png"
     aside = _left_by(dead, back, "old")

@@ -24,7 +24,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from .errors import BtfquiltError
 
@@ -47,6 +47,7 @@ __all__ = [
     "interrupt_for",
     "interrupt_status",
     "kind_of",
+    "open_regular",
     "process_alive",
     "remove_stale",
     "temporary_path",
@@ -185,6 +186,38 @@ def kind_of(path: PathLike) -> str | None:
             return "a NumPy archive (.npz)"
         return "a zip archive"
     return None
+
+
+@contextlib.contextmanager
+def open_regular(
+    path: PathLike,
+    *,
+    refused: Callable[[int], BtfquiltError],
+    unreadable: Callable[[OSError], BtfquiltError],
+    follow_links: bool = True,
+) -> Iterator[BinaryIO]:
+    """``path`` opened for reading as untrusted input: without blocking on a FIFO (nor following
+    a final symbolic link unless ``follow_links``), then checked on the open descriptor, so that
+    ``refused(st_mode)`` is raised for anything but a regular file, even one swapped in since
+    the caller looked; ``unreadable(error)`` is raised if it cannot be opened."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    if not follow_links:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as e:
+        raise unreadable(e) from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise refused(mode)
+        os.set_blocking(fd, True)
+        f = os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+    with f:
+        yield f
 
 
 def _unlike(path: Path, kind: OutputKind) -> str | None:

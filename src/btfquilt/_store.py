@@ -24,6 +24,7 @@ from zarr.abc.store import ByteRequest
 from zarr.core.buffer import Buffer, BufferPrototype
 from zarr.storage import LocalStore
 
+from ._atomic import open_regular
 from .errors import BtfquiltError
 
 __all__ = [
@@ -166,15 +167,20 @@ def read_json(members: Members, key: str) -> Any:
         raise BtfquiltError(
             f"{st.st_size} bytes; metadata over {MAX_METADATA_BYTES} bytes is refused", path=path
         )
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
+
+    def cannot_read(e: OSError) -> BtfquiltError:
+        return BtfquiltError(f"cannot read ({e.strerror or e})", path=path)
+
     try:
-        fd = os.open(path, flags)
-        with open(fd, "rb") as f:
-            if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced since it was checked
-                raise BtfquiltError("expected a file; refused", path=path)
+        with open_regular(
+            path,
+            follow_links=False,
+            refused=lambda mode: BtfquiltError("expected a file; refused", path=path),
+            unreadable=cannot_read,
+        ) as f:  # a regular file when checked, refused if replaced since
             text = f.read(MAX_METADATA_BYTES + 1)
     except OSError as e:
-        raise BtfquiltError(f"cannot read ({e.strerror or e})", path=path) from None
+        raise cannot_read(e) from None
     if len(text) > MAX_METADATA_BYTES:
         raise BtfquiltError(f"metadata over {MAX_METADATA_BYTES} bytes is refused", path=path)
     depth = _depth(text)

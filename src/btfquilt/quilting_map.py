@@ -32,7 +32,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from ._atomic import atomic_file, kind_of
+from ._atomic import atomic_file, kind_of, open_regular
 from .errors import BtfquiltError
 
 __all__ = ["FORMAT_VERSION", "QuiltingMap", "sample_hash"]
@@ -40,7 +40,8 @@ __all__ = ["FORMAT_VERSION", "QuiltingMap", "sample_hash"]
 FORMAT_VERSION = 1
 #: Limits of reading a map, those of import's zip archives (``btfquilt.io._container``): the
 #: largest array member, the largest metadata, the ratio of declared to stored bytes beyond which
-#: a member (over 1 MiB) or the whole file is a zip bomb, and the largest ``.npy`` header.
+#: a member (over ``_RATIO_FLOOR`` bytes) or the whole file is a zip bomb, and the largest
+#: ``.npy`` header.
 MAX_MEMBER_BYTES = 1 << 30
 MAX_META_BYTES = 16 << 20
 MAX_RATIO = 100
@@ -270,28 +271,19 @@ _MEMBERS = ("indices", "patch_ids", "meta")
 def _open_regular(path: Path) -> Iterator[BinaryIO]:
     """``path`` opened for reading, refused unless it is a regular file (a FIFO opens without
     blocking and is refused, as are devices, sockets and folders)."""
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-    try:
-        fd = os.open(path, flags)
-    except FileNotFoundError:
-        raise BtfquiltError("no such file", path=path) from None
-    except IsADirectoryError:
-        what = kind_of(path) or "a folder"
-        raise BtfquiltError(f"not a Quilting Map file (.qmap.npz): {what}", path=path) from None
-    except OSError as e:
-        raise BtfquiltError(f"cannot read ({e.strerror or e})", path=path) from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            what = (kind_of(path) or "a folder") if stat.S_ISDIR(mode) else "not a regular file"
-            raise BtfquiltError(f"not a Quilting Map file (.qmap.npz): {what}", path=path)
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        f = os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
-    with f:
+
+    def refused(mode: int) -> BtfquiltError:
+        what = (kind_of(path) or "a folder") if stat.S_ISDIR(mode) else "not a regular file"
+        return BtfquiltError(f"not a Quilting Map file (.qmap.npz): {what}", path=path)
+
+    def unreadable(e: OSError) -> BtfquiltError:
+        if isinstance(e, FileNotFoundError):
+            return BtfquiltError("no such file", path=path)
+        if isinstance(e, IsADirectoryError):
+            return refused(stat.S_IFDIR)
+        return BtfquiltError(f"cannot read ({e.strerror or e})", path=path)
+
+    with open_regular(path, refused=refused, unreadable=unreadable) as f:
         yield f
 
 

@@ -20,6 +20,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from interrupt import dead_pid
 
 from btfquilt._atomic import HOST_TAG, Terminated
 from btfquilt.cli import main
@@ -197,16 +198,6 @@ def test_every_refusal_carries_the_security_headers(one_server, data, want):
         assert message.group(1).startswith(str(want).encode()), body
     for word in (b"attacker", b"aaaa", b"extra", b"BREW", b"x.y", b"script", b"%ff", b"2.0"):
         assert word not in body, (word, body)
-
-
-def dead_pid() -> int:
-    p = subprocess.Popen([sys.executable, "-c", "pass"])
-    p.wait()
-    try:
-        os.kill(p.pid, 0)
-    except ProcessLookupError:
-        return p.pid
-    pytest.skip(f"pid {p.pid} was taken again at once")
 
 
 def test_view_removes_the_folders_of_dead_views_only(tmp_path, monkeypatch):

@@ -55,8 +55,8 @@ F32 = NDArray[np.float32]
 Tile = tuple[int, int, int, int]  # row0, row1, col0, col1 (half-open)
 
 #: Views whose light coefficients are projected onto the view basis together: each pass adds
-#: to every texel vector, so fewer passes read them less often, but each view held is 27 MiB
-#: at 256x256 texels and HSH order 6: more views cost memory, fewer cost passes.
+#: to every texel vector, so fewer passes read them less often, but each view held is all its
+#: texels' coefficients in float32: more views cost memory, fewer cost passes.
 VIEW_BATCH = 8
 #: Texels per block of the light fit (a few MB of samples) and of the view projection.
 FIT_BLOCK = 2048

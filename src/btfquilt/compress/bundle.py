@@ -25,7 +25,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from .._atomic import BUNDLE, atomic_dir, atomic_file, deferred_interrupt, kind_of
+from .._atomic import BUNDLE, atomic_dir, atomic_file, deferred_interrupt, kind_of, open_regular
 from ..directions import DirectionSet
 from ..errors import BtfquiltError
 from ..quilting_map import QuiltingMap, sample_hash
@@ -249,20 +249,14 @@ def _open_member(f: Path, where: str | None = None) -> Iterator[BinaryIO]:
     """The bundle member ``f`` opened for reading, after :func:`_member_size`'s checks; opened
     without following a link or blocking on a FIFO, and checked again once open."""
     _member_size(f, where)
-    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0)
-    try:
-        fd = os.open(f, flags)
-    except OSError as e:
-        raise BtfquiltError(f"cannot read ({e.strerror or e})", path=f, field=where) from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):  # replaced since it was checked
-            raise BtfquiltError("not a regular file; expected a file", path=f, field=where)
-        os.set_blocking(fd, True)
-        fh = os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
-    with fh:
+    with open_regular(
+        f,
+        follow_links=False,
+        refused=lambda mode: BtfquiltError(
+            "not a regular file; expected a file", path=f, field=where
+        ),  # replaced since it was checked
+        unreadable=lambda e: BtfquiltError(f"cannot read ({e.strerror or e})", path=f, field=where),
+    ) as fh:
         yield fh
 
 
