@@ -6,7 +6,15 @@ import zarr
 from tolerances import assert_close
 from zarr.storage import LocalStore
 
-from btfquilt.btf import BTF, LIGHT_CHUNK, BTFWriter, open_btf, store_bytes
+from btfquilt.btf import (
+    BTF,
+    LIGHT_CHUNK,
+    BTFWriter,
+    describe_btf,
+    describe_store,
+    open_btf,
+    store_bytes,
+)
 from btfquilt.directions import ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
 
@@ -173,6 +181,17 @@ def test_bad_stores_are_refused_with_the_field_named(tmp_path, rng, edit, messag
     _edit_attrs(path, edit)
     with pytest.raises(BtfquiltError, match=message) as e:
         open_btf(path)
+    assert str(path) in str(e.value)
+
+
+def test_info_reads_the_statistics_its_writer_recorded(tmp_path, rng):
+    path = make_btf(rng).save(tmp_path / "s.btf.zarr")
+    described = describe_store(path)
+    assert described == describe_btf(open_btf(path))  # the views, read
+    assert described["max"] == float(open_btf(path).load().data.max())
+    _edit_attrs(path, lambda a: a["stats"].update(min=1e9))
+    with pytest.raises(BtfquiltError, match=r"stats: expected .*min <= mean <= max") as e:
+        describe_store(path)
     assert str(path) in str(e.value)
 
 

@@ -1,5 +1,5 @@
-"""The quick commands load only what they use: no numba, SciPy, moderngl or Dask (each costs a
-large part of a second before the command can answer). Speed itself is measured in
+"""The quick commands load only what they use: no numba, SciPy, moderngl, Dask or Zarr (each
+costs a large part of a second before the command can answer). Speed itself is measured in
 benchmarks/bench_startup.py, not here."""
 
 import json
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-HEAVY = {"numba", "scipy", "moderngl", "dask", "asyncio"}
+HEAVY = {"numba", "scipy", "moderngl", "dask", "asyncio", "zarr"}
 
 
 def modules_loaded(*args: str) -> set[str]:
@@ -34,5 +34,5 @@ def test_help_and_materials_load_no_heavy_library(args):
 
 
 def test_info_loads_no_heavy_library(pebbles8_store):
-    # zarr itself runs on asyncio: only the others are kept out of `info`.
-    assert modules_loaded("info", str(pebbles8_store)) - {"asyncio"} == set()
+    # The statistics its writer recorded: the store's metadata is all `info` reads.
+    assert modules_loaded("info", str(pebbles8_store)) == set()

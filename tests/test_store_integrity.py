@@ -22,7 +22,7 @@ import zarr
 import zarr.codecs
 
 from btfquilt import btf as btf_module
-from btfquilt.btf import has_checksums, open_btf, verify_btf
+from btfquilt.btf import describe_btf, describe_store, has_checksums, open_btf, verify_btf
 from btfquilt.cli import main
 from btfquilt.compress import compress, preset
 from btfquilt.errors import BtfquiltError
@@ -257,7 +257,7 @@ def _old_store(sample: Path, path: Path, zero_view: int | None = None) -> Path:
         data[zero_view] = 0
     _, nl, h, w, _ = data.shape
     group = zarr.open_group(store=str(path), mode="w", zarr_format=3)
-    group.attrs.update(dict(src.attrs))
+    group.attrs.update({k: v for k, v in src.attrs.items() if k != "stats"})  # since version 1
     arr = group.create_array(
         "data",
         shape=data.shape,
@@ -281,6 +281,7 @@ def test_an_older_store_still_opens_verifies_and_compresses(capsys, pebbles8_sto
     result = verify_btf(btf, progress=False)
     assert (result["shards"], result["absent_shards"], result["checksums"]) == (23, 1, False)
     assert "without checksums" in result["verdict"]
+    assert describe_store(old) == describe_btf(btf)  # no statistics recorded: the views read
     model = compress(btf, preset("paper"))  # reads every view, the absent one as zeros
     assert model.size == btf.size
     # The command, on an older store without an all-zero view (whose PSNR of inf the report

@@ -26,13 +26,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import zarr
-import zarr.codecs
 from numpy.typing import NDArray
-from zarr.core.metadata import ArrayV3Metadata
 
 from ._atomic import STORE, atomic_dir, deferred_interrupt, kind_of
-from ._store import CheckedStore, Members, StoreArray, describe, read_json, shard_key
+from ._store import Members, describe, read_json, shard_key
 from .directions import MAX_DIRECTIONS, DirectionSet
 from .errors import BtfquiltError
 
@@ -41,6 +38,7 @@ __all__ = [
     "FORMAT_VERSION",
     "BTFWriter",
     "describe_btf",
+    "describe_store",
     "has_checksums",
     "open_btf",
     "verify_btf",
@@ -62,12 +60,20 @@ def _tile(n: int) -> int:
 #: Lights per inner chunk: Zarr's cost per chunk dominates reading a view or a tile, and
 #: decoding 9 lights to read one stays cheap.
 LIGHT_CHUNK = 9
-#: Blosc's LZ4 on bit planes: as tight as zstd on half-float views and faster to decode, which
-#: is most of the time of reading a view.
-COMPRESSOR = zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle")
-#: A CRC-32C after each inner chunk (Zarr puts one on each shard index already): damaged bytes
-#: are an error on reading, not wrong values. Stores written without it still read.
-CHECKSUM = zarr.codecs.Crc32cCodec()
+
+
+def _codecs() -> tuple[Any, Any]:
+    """The codecs of each inner chunk. Blosc's LZ4 on bit planes: as tight as zstd on half-float
+    views and faster to decode, which is most of the time of reading a view. Then a CRC-32C
+    (Zarr puts one on each shard index already): damaged bytes are an error on reading, not
+    wrong values. Stores written without it still read."""
+    import zarr.codecs
+
+    return (
+        zarr.codecs.BloscCodec(cname="lz4", clevel=5, shuffle="bitshuffle"),
+        zarr.codecs.Crc32cCodec(),
+    )
+
 
 #: Bounds on what a store may declare, checked before anything is allocated.
 MAX_EDGE = 1 << 16
@@ -291,23 +297,26 @@ class BTFWriter:
         json.dumps(self._head.provenance)  # must be JSON-serializable
         self._size, self._dtype, self._force = size, dtype, force
         self._written = np.zeros(len(views), dtype=bool)
+        self._stats = _Stats()  # of the values as stored
 
     def __enter__(self) -> BTFWriter:
         h, w = self._size
         nv, nl = len(self._head.views), len(self._head.lights)
         th, tw, lc = _tile(h), _tile(w), min(LIGHT_CHUNK, nl)
+        import zarr
+
         with contextlib.ExitStack() as stack:
             tmp = stack.enter_context(atomic_dir(self.path, self._force, kind=STORE))
             with deferred_interrupt():
-                group = zarr.open_group(store=str(tmp), mode="w", zarr_format=3)
-                group.attrs.update(self._head.attrs())
-                self._array = group.create_array(
+                self._group = zarr.open_group(store=str(tmp), mode="w", zarr_format=3)
+                self._group.attrs.update(self._head.attrs())
+                self._array = self._group.create_array(
                     "data",
                     shape=(nv, nl, h, w, 3),
                     dtype=self._dtype,
                     chunks=(1, lc, th, tw, 3),
                     shards=(1, -(-nl // lc) * lc, -(-h // th) * th, -(-w // tw) * tw, 3),
-                    compressors=(COMPRESSOR, CHECKSUM),
+                    compressors=_codecs(),
                     fill_value=0.0,
                     # Every view a shard file, even all zeros: a missing one is then damage.
                     config={"write_empty_chunks": True},
@@ -338,6 +347,7 @@ class BTFWriter:
         with deferred_interrupt():
             self._array[i] = stored
         self._written[i] = True
+        self._stats.add(stored)
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if exc_type is None and not self._written.all():
@@ -345,6 +355,9 @@ class BTFWriter:
             exc = BtfquiltError(f"views {missing.tolist()} were never written", path=self.path)
             self._output.__exit__(type(exc), exc, None)
             raise exc
+        if exc_type is None:  # `info` reads these instead of every shard
+            with deferred_interrupt():
+                self._group.attrs.update({"stats": self._stats.result()})
         self._output.__exit__(exc_type, exc, tb)
 
 
@@ -506,14 +519,20 @@ def _check_array(meta: Any, where: Path) -> bool:
     return checksums
 
 
-def open_btf(path: str | os.PathLike[str]) -> BTF:
-    """Open a ``.btf.zarr`` store lazily, validating its layout and direction tables.
+@dataclass(frozen=True)
+class _Head:
+    """A store's metadata, validated: what can be known of it without Zarr."""
 
-    The store's files are read as untrusted input (:mod:`btfquilt._store`): metadata bounded in
-    size and nesting and checked before anything is allocated, only regular files read. Values
-    are checked to be finite as they are read, and reads name a damaged or missing shard
-    (missing is damage only in a store written with checksums; see :func:`has_checksums`).
-    """
+    members: Members
+    attrs: dict[str, Any]
+    views: DirectionSet
+    lights: DirectionSet
+    meta: dict[str, Any]
+    checksums: bool
+
+
+def _read_head(path: Path) -> _Head:
+    """Read and validate a store's group and array metadata (no Zarr, nothing allocated)."""
     path = Path(path)
     if not path.exists():
         raise BtfquiltError("no such file or folder", path=path)
@@ -564,21 +583,42 @@ def open_btf(path: str | os.PathLike[str]) -> BTF:
             raise BtfquiltError(
                 f"{n} {what} in the data but {len(d)} in the table", path=path, field=what
             )
+    return _Head(members, attrs, views, lights, meta, checksums)
+
+
+def open_btf(path: str | os.PathLike[str]) -> BTF:
+    """Open a ``.btf.zarr`` store lazily, validating its layout and direction tables.
+
+    The store's files are read as untrusted input (:mod:`btfquilt._store`): metadata bounded in
+    size and nesting and checked before anything is allocated, only regular files read. Values
+    are checked to be finite as they are read, and reads name a damaged or missing shard
+    (missing is damage only in a store written with checksums; see :func:`has_checksums`).
+    """
+    import zarr
+
+    from ._zarr_store import CheckedStore, StoreArray
+
+    path = Path(path)
+    head = _read_head(path)
     # Stores written with checksums have every shard; older ones left out all-zero views.
-    members.require_shards = checksums
+    head.members.require_shards = head.checksums
     try:
-        array = zarr.open_array(store=CheckedStore(members), path="data", mode="r", zarr_format=3)
+        array = zarr.open_array(
+            store=CheckedStore(head.members), path="data", mode="r", zarr_format=3
+        )
     except BtfquiltError:
         raise
     except Exception as e:  # whatever Zarr raises on metadata it cannot use
-        raise BtfquiltError(f"not a readable Zarr array ({describe(e)})", path=where) from None
+        raise BtfquiltError(
+            f"not a readable Zarr array ({describe(e)})", path=path / _ARRAY_KEYS
+        ) from None
     return BTF(
-        StoreArray(array, members),
-        views,
-        lights,
-        name=str(attrs.get("name", path.name)),
-        color_space=str(attrs.get("color_space", "")),
-        provenance=provenance,
+        StoreArray(array, head.members),
+        head.views,
+        head.lights,
+        name=str(head.attrs.get("name", path.name)),
+        color_space=str(head.attrs.get("color_space", "")),
+        provenance=head.attrs.get("provenance", {}),
         path=path,
     )
 
@@ -587,6 +627,9 @@ def has_checksums(btf: BTF) -> bool:
     """Whether ``btf``'s store checksums its chunks (a CRC-32C codec, written since format
     version 1 stores carry one): damaged bytes then fail to read, and every view has its shard.
     False for an in-memory BTF and for stores written by older versions."""
+    import zarr
+    from zarr.core.metadata import ArrayV3Metadata
+
     data = btf.data
     meta = getattr(data, "metadata", None) if isinstance(data, zarr.Array) else None
     if not isinstance(meta, ArrayV3Metadata):
@@ -605,6 +648,7 @@ def verify_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
     views) occur only in stores written by older versions, which have no checksums.
     """
     from ._progress import progress_bar
+    from ._zarr_store import StoreArray
 
     data, members = btf.data, getattr(btf.data, "members", None)
     if not isinstance(data, StoreArray) or not isinstance(members, Members):
@@ -634,6 +678,73 @@ def verify_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
     return {"shards": read, "absent_shards": absent, "checksums": checksums, "verdict": verdict}
 
 
+class _Stats:
+    """The range and mean of a BTF's values, added a view's block at a time."""
+
+    def __init__(self) -> None:
+        self.lo, self.hi, self.total, self.count = np.inf, -np.inf, np.zeros(3), 0
+
+    def add(self, block: NDArray[Any]) -> None:
+        self.lo, self.hi = min(self.lo, float(block.min())), max(self.hi, float(block.max()))
+        self.total += block.reshape(-1, 3).sum(axis=0, dtype=np.float64)
+        self.count += block.size // 3
+
+    def result(self) -> dict[str, Any]:
+        mean = self.total / max(self.count, 1)
+        return {"min": self.lo, "max": self.hi, "mean_rgb": [round(float(x), 6) for x in mean]}
+
+
+def _recorded_stats(attrs: Mapping[str, Any], path: Path) -> dict[str, Any] | None:
+    """The value statistics a store's writer recorded (None in stores of older versions)."""
+    stats = attrs.get("stats")
+    if stats is None:
+        return None
+    mean = stats.get("mean_rgb") if isinstance(stats, dict) else None
+    numbers = [stats.get("min"), stats.get("max"), *mean] if isinstance(mean, list) else []
+    if not (
+        len(numbers) == 5
+        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in numbers)
+        and np.all(np.isfinite(numbers))
+        and numbers[0] <= min(numbers[2:]) <= max(numbers[2:]) <= numbers[1]
+    ):
+        raise BtfquiltError(
+            "expected {min, max, mean_rgb: [r, g, b]}, finite, min <= mean <= max, got "
+            f"{_short(stats)}",
+            path=path,
+            field="stats",
+        )
+    return {"min": stats["min"], "max": stats["max"], "mean_rgb": mean}
+
+
+def _description(
+    path: Path | None,
+    shape: tuple[int, ...],
+    views: DirectionSet,
+    lights: DirectionSet,
+    **fields: Any,
+) -> dict[str, Any]:
+    def directions(d: DirectionSet) -> dict[str, Any]:
+        rings = sorted({round(float(t), 2) for t in np.degrees(d.theta)})
+        return {"name": d.name, "count": len(d), "theta_rings_deg": rings}
+
+    axes = ("views", "lights", "rows", "cols", "channels")
+    return {
+        "path": None if path is None else str(path),
+        "name": fields["name"],
+        "shape": dict(zip(axes, shape, strict=True)),
+        "dtype": fields["dtype"],
+        "chunks": fields["chunks"],
+        "shards": fields["shards"],
+        "color_space": fields["color_space"],
+        "views": directions(views),
+        "lights": directions(lights),
+        "bytes_on_disk": None if path is None else store_bytes(path),
+        "bytes_dense_8bit": int(np.prod(shape)),
+        **fields["stats"],
+        "provenance": fields["provenance"],
+    }
+
+
 def describe_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
     """What ``btfquilt info`` reports of a BTF: shape, layout, direction sets, size, and the
     range and mean of its values, read one view at a time.
@@ -644,38 +755,52 @@ def describe_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
     """
     from ._progress import progress_bar
 
-    lo, hi, total, count = np.inf, -np.inf, np.zeros(3), 0
-    views = progress_bar(
-        btf.iter_views(), total=btf.shape[0], desc="scan", unit="view", enabled=progress
+    stats = _Stats()
+    views = btf.iter_views()
+    for _, block in progress_bar(
+        views, total=btf.shape[0], desc="scan", unit="view", enabled=progress
+    ):
+        stats.add(block)
+    return _description(
+        btf.path,
+        btf.shape,
+        btf.views,
+        btf.lights,
+        name=btf.name,
+        dtype=str(btf.data.dtype),
+        chunks=list(getattr(btf.data, "chunks", None) or []),
+        shards=list(getattr(btf.data, "shards", None) or []),
+        color_space=btf.color_space,
+        provenance=btf.provenance,
+        stats=stats.result(),
     )
-    for _, block in views:
-        lo, hi = min(lo, float(block.min())), max(hi, float(block.max()))
-        total += block.reshape(-1, 3).sum(axis=0, dtype=np.float64)
-        count += block.size // 3
 
-    def directions(d: DirectionSet) -> dict[str, Any]:
-        rings = sorted({round(float(t), 2) for t in np.degrees(d.theta)})
-        return {"name": d.name, "count": len(d), "theta_rings_deg": rings}
 
-    data = btf.data
-    axes = ("views", "lights", "rows", "cols", "channels")
-    return {
-        "path": None if btf.path is None else str(btf.path),
-        "name": btf.name,
-        "shape": dict(zip(axes, btf.shape, strict=True)),
-        "dtype": str(data.dtype),
-        "chunks": list(getattr(data, "chunks", None) or []),
-        "shards": list(getattr(data, "shards", None) or []),
-        "color_space": btf.color_space,
-        "views": directions(btf.views),
-        "lights": directions(btf.lights),
-        "bytes_on_disk": None if btf.path is None else store_bytes(btf.path),
-        "bytes_dense_8bit": int(np.prod(btf.shape)),
-        "min": lo,
-        "max": hi,
-        "mean_rgb": [round(float(x), 6) for x in total / max(count, 1)],
-        "provenance": btf.provenance,
-    }
+def describe_store(path: str | os.PathLike[str], *, progress: bool | None = None) -> dict[str, Any]:
+    """:func:`describe_btf` of the store at ``path``, from its metadata alone where its writer
+    recorded the values' statistics (since this version); stores of older versions are read,
+    one view at a time. Reads no shard, so checks no checksum: ``btfquilt info --verify`` does."""
+    path = Path(path)
+    head = _read_head(path)
+    stats = _recorded_stats(head.attrs, path / "zarr.json")
+    if stats is None:
+        return describe_btf(open_btf(path), progress=progress)
+    meta, attrs = head.meta, head.attrs
+    shards = meta["chunk_grid"]["configuration"]["chunk_shape"]
+    inner = [c for n, c in _codec_names(meta["codecs"], path, "codecs") if n == "sharding_indexed"]
+    return _description(
+        path,
+        tuple(meta["shape"]),
+        head.views,
+        head.lights,
+        name=str(attrs.get("name", path.name)),
+        dtype=meta["data_type"],
+        chunks=list(inner[0]["chunk_shape"] if inner else shards),
+        shards=list(shards) if inner else [],
+        color_space=str(attrs.get("color_space", "")),
+        provenance=attrs.get("provenance", {}),
+        stats=stats,
+    )
 
 
 def store_bytes(path: str | os.PathLike[str]) -> int:

@@ -87,12 +87,12 @@ def add_info(sub: Any) -> None:
 
 
 def _info(a: argparse.Namespace) -> dict[str, Any]:
-    from ..btf import describe_btf, open_btf, verify_btf
+    from ..btf import describe_store, open_btf, verify_btf
 
-    btf = open_btf(a.path)
     if a.verify:
+        btf = open_btf(a.path)
         return {"path": str(btf.path), **verify_btf(btf)}
-    return describe_btf(btf)
+    return describe_store(a.path)
 
 
 def add_preview(sub: Any) -> None:
