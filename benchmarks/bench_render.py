@@ -3,7 +3,9 @@
 Targets: on this 2-core machine's software GL (llvmpipe) at least 10 frames per second at
 512x512 for the default (demo) material on the torus knot, one point light, full filtering;
 1920x1080 reported too, with the cost of each feature (filtering, number of lights, decode
-form); on a GPU at least 120 frames per second at 1920x1080. GPU memory of the demo material
+form); on a GPU at least 120 frames per second at 1920x1080. Environment lighting (the built-in
+studio, through the light coefficients) at most 1.5x the frame time of one point light at
+512x512: each form's frame lit by the environment alone and by it with the point light. GPU memory of the demo material
 and Quilting Map next to what the uncompressed BTF would need.
 
 The demo material (beetle 64x64 at the UBO2003 directions, ``balanced``, decoded with the
@@ -33,6 +35,7 @@ from btfquilt.directions import ubo2003
 from btfquilt.quilting_map import QuiltingMap
 from btfquilt.render.camera import Camera, PointLight
 from btfquilt.render.context import create_context, gl_info
+from btfquilt.render.environment import EnvironmentTable, builtin_environment
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import plane, torus_knot
 from btfquilt.render.renderer import Renderer
@@ -131,6 +134,7 @@ def main() -> None:
     extra.append(PointLight((2.0, 2.0, -2.0), 3.0))
     res: dict[str, Any] = {"device": info["renderer"], "gl": info["version"]}
     print(f"device: {info['renderer']} ({info['version']})")
+    studio = builtin_environment("studio")
     for form, mat in mats.items():
         for size in ((512, 512), (1920, 1080)) if form == "balanced" else ((512, 512),):
             with Renderer(mat, size, ctx) as r:
@@ -145,6 +149,20 @@ def main() -> None:
                     for n in (2, 4):
                         ms = frame_ms(r, knot, cam, one + extra[: n - 1], a.frames, filter="full")
                         res[key][f"lights{n}_ms"] = round(ms, 2)
+                if size == (512, 512):
+                    t = time.perf_counter()
+                    table = EnvironmentTable.build(studio, mat)
+                    res[key]["env_table_s"] = round(time.perf_counter() - t, 2)
+                    res[key]["env_table_bytes"] = table.info["bytes"]
+                    r.set_environment(table)
+                    env = frame_ms(r, knot, cam, [], a.frames, filter="full")
+                    both = frame_ms(r, knot, cam, one, a.frames, filter="full")
+                    r.set_environment(None)
+                    res[key].update(
+                        env_ms=round(env, 2),
+                        env_light_ms=round(both, 2),
+                        env_ratio=round(env / full, 2),
+                    )
                 row = res[key]
                 print(
                     f"{form:12s} {size[0]}x{size[1]}: full filtering {row['full_ms']:.1f} ms = "
@@ -173,6 +191,8 @@ def main() -> None:
     res["filtering_rms"] = err
     target = res["balanced_512x512"]["fps"]
     print(f"target: >= 10 fps at 512x512 (balanced, full filtering); measured {target:.1f} fps")
+    ratios = ", ".join(f"{f} {res[f'{f}_512x512']['env_ratio']}x" for f in mats)
+    print(f"target: environment <= 1.5x one point light at 512x512; measured {ratios}")
     print(json.dumps({"benchmark": "render", **res}))
 
 

@@ -37,6 +37,46 @@ def _exposure(text: str) -> float | None:
         ) from None
 
 
+def add_environment(p: argparse.ArgumentParser) -> None:
+    """The options of environment lighting, shared with ``view`` and ``export``."""
+    p.add_argument(
+        "--env",
+        metavar="NAME|FILE",
+        help="light by an environment as well: studio, sky, white (built in, each giving "
+        "irradiance 1 facing up) or an equirectangular .hdr / .exr map (linear radiance, its "
+        "centre looking along +z); point lights are then optional",
+    )
+    p.add_argument(
+        "--env-rotation",
+        type=bounded(float, -1e6, 1e6),
+        default=0.0,
+        metavar="DEG",
+        help="turn the environment about +y, from +z towards +x (default 0)",
+    )
+    p.add_argument(
+        "--env-intensity",
+        type=bounded(float, 0, 1e12, above=True),
+        default=1.0,
+        metavar="X",
+        help="multiply the environment's radiance (default 1)",
+    )
+    p.add_argument(
+        "--background", action="store_true", help="show the environment behind the object"
+    )
+
+
+def check_environment(a: argparse.Namespace) -> None:
+    """Environment options without --env are refused (they would do nothing)."""
+    if a.env is None:
+        for flag, given in (
+            ("--env-rotation", a.env_rotation != 0.0),
+            ("--env-intensity", a.env_intensity != 1.0),
+            ("--background", a.background),
+        ):
+            if given:
+                raise BtfquiltError("has no effect without an environment (--env)", field=flag)
+
+
 def add_render(sub: Any) -> None:
     p = sub.add_parser(
         "render",
@@ -87,9 +127,15 @@ def add_render(sub: Any) -> None:
         metavar="STORE",
         help="render the dense sample NAME.btf.zarr itself (uncompressed) through the same map",
     )
+    add_environment(p)
     p.add_argument("--turntable", help="also write a turntable video, NAME.mp4")
     add_any_sample(p)
-    p.add_argument("--orbit", choices=("light", "camera"), default="light")
+    p.add_argument(
+        "--orbit",
+        choices=("light", "camera", "env"),
+        default="light",
+        help="what turns in the turntable: the first light, the camera or the environment",
+    )
     p.add_argument(
         "--frames", type=bounded(int, 1, 100000), default=90, help="turntable frames (default 90)"
     )
@@ -110,7 +156,8 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
     from ..render.scene import default_camera, load_material, scene_lights, turntable_frames
     from ..render.video import write_video
 
-    inputs = [a.bundle, a.qmap, a.dense, a.mesh]  # a mesh file; a built-in name is no file
+    check_environment(a)
+    inputs = [a.bundle, a.qmap, a.dense, a.mesh, a.env]  # files; built-in names are none
     check_outputs(inputs, {"-o": a.output, "--turntable": a.turntable})
     check_output(a.output, a.force, FILE)
     check_name(a.output, "png", "-o")
@@ -121,10 +168,17 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
         raise BtfquiltError(f"expected at least 1 frame, got {a.frames}", field="frames")
     mesh = get_mesh(a.mesh)
     camera = parse_camera(a.camera) if a.camera else default_camera(mesh)
-    lights = scene_lights(mesh, a.light)
+    lights = scene_lights(mesh, a.light) if a.light or not a.env else []
     material = load_material(
         a.bundle, a.qmap, a.components or None, a.dense, any_sample=a.any_sample
     )
+    table = None
+    if a.env:
+        from ..render.environment import EnvironmentTable, resolve_environment
+
+        table = EnvironmentTable.build(
+            resolve_environment(a.env), material, intensity=a.env_intensity
+        )
     kw: dict[str, Any] = {
         "tonemap": a.tonemap,
         "filter": a.filter,
@@ -133,11 +187,16 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
     }
     t = time.perf_counter()
     with Renderer(material, (a.size[1], a.size[0])) as r:  # size gives (rows, cols)
+        r.set_environment(table, a.env_rotation)
         kw["exposure"] = frame_exposure(r, mesh, camera, lights, a.exposure, **kw)
+        if a.background:
+            kw["background"] = "environment"
         save_png(r.render(mesh, camera, lights, **kw), a.output, a.force)
         result: dict[str, Any] = {"output": a.output, "seconds": 0.0}
         if a.turntable:
-            frames = turntable_frames(r, mesh, camera, lights, a.frames, a.orbit, **kw)
+            frames = turntable_frames(
+                r, mesh, camera, lights, a.frames, a.orbit, a.env_rotation, **kw
+            )
             write_video(frames, a.turntable, a.fps, a.force, total=a.frames)
             result["turntable"] = a.turntable
         result["seconds"] = round(time.perf_counter() - t, 3)
@@ -156,6 +215,8 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
         }
         for light in lights
     ]
+    if table is not None:
+        result["environment"] = {**table.info, "rotation_deg": a.env_rotation}
     result["material"] = material.info
     return result
 

@@ -70,13 +70,15 @@ class Texture:
     """One texture: ``levels[0]`` is (layers, rows, cols, channels) for arrays, else
     (rows, cols, channels); ``levels[1:]`` its mip levels. ``format``: ``rgba8`` (normalized),
     ``rgba16f``, ``rgb16f``, ``rg16ui``, ``rgba16ui``; ``filter``: ``nearest``, ``linear``,
-    ``trilinear``; ``wrap``: ``clamp`` or ``repeat``."""
+    ``trilinear``; ``wrap``: ``clamp`` or ``repeat``; ``volume``: a 3D texture, ``levels[0]``
+    (depth, rows, cols, channels)."""
 
     levels: list[NDArray[Any]]
     format: str
     array: bool
     filter: str = "nearest"
     wrap: str = "clamp"
+    volume: bool = False
 
     @property
     def nbytes(self) -> int:

@@ -19,13 +19,16 @@ from ..btf import BTF
 from ..color import linear_to_srgb, srgb_inverse_transfer
 from ..directions import hemisphere_to_square
 from ..quilting_map import QuiltingMap
+from .environment import Environment, EnvironmentTable, environment_pixels, frame_matrices
 from .material import RenderMaterial
 
 __all__ = [
     "Taps",
     "display",
+    "environment_ground_truth",
     "evaluate",
     "evaluate_dense",
+    "evaluate_env",
     "ground_truth",
     "light_weights",
     "radiance",
@@ -218,6 +221,79 @@ def evaluate(mat: RenderMaterial, data: F32, view: ArrayLike, light: ArrayLike) 
     return _decode_transfer(mat, e)
 
 
+def _env_lookup(table: EnvironmentTable, tiles: NDArray[np.intp], angles: ArrayLike) -> F32:
+    """``environment.glsl``'s ``env_fetch`` then dequantized: the trilinear values (n, t, 4) of
+    tiles (n, t) at frame angles (n, 3), from the table's dequantized ``values``."""
+    d = table.defines
+    a = np.asarray(angles, dtype=np.float64).reshape(-1, 3)
+    q = (
+        np.stack(
+            [
+                a[:, 2] * d["ENV_PSI"] / (2 * np.pi) + 0.5,
+                np.clip(a[:, 0] * d["ENV_THETA"] / np.pi, 0.5, d["ENV_THETA"] - 0.5),
+                a[:, 1] * d["ENV_PHI"] / (2 * np.pi) + 1.0,
+            ],
+            axis=1,
+        )
+        - 0.5
+    )  # texel centres at integers
+    shape = np.array(table.values.shape[1:4])
+    i0 = np.clip(np.floor(q).astype(np.intp), 0, shape - 2)
+    f = (q - i0).astype(np.float32)
+    out = np.zeros((*tiles.shape, 4), np.float32)
+    n = np.arange(len(a))[:, None]
+    for corner in range(8):
+        dz, dy, dx = (corner >> 2) & 1, (corner >> 1) & 1, corner & 1
+        w = (
+            (f[:, 0] if dz else 1 - f[:, 0])
+            * (f[:, 1] if dy else 1 - f[:, 1])
+            * (f[:, 2] if dx else 1 - f[:, 2])
+        )
+        v = table.values[tiles, i0[n, 0] + dz, i0[n, 1] + dy, i0[n, 2] + dx]
+        out += w[:, None, None] * v
+    return out
+
+
+def _env_transfer(mat: RenderMaterial, e: F32, phi: F32) -> F32:
+    if mat.defines["TRANSFER_SRGB"]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lin = phi * srgb_inverse_transfer(np.where(phi > 0, e / phi, 0.0))
+        e = np.where(phi > 0, lin, 0.0)
+    return np.maximum(e, 0.0).astype(np.float32)
+
+
+def evaluate_env(
+    mat: RenderMaterial, table: EnvironmentTable, data: F32, view: ArrayLike, angles: ArrayLike
+) -> F32:
+    """``decode.glsl`` with ``environment.glsl``: the environment's value (n, 3) of filtered
+    per-texel ``data`` for tangent-space views (n, 3) at frames of ``angles`` (n, 3)."""
+    vi, vw = view_weights(mat, view)
+    n = len(vi)
+    d = table.defines
+    phi = _env_lookup(table, np.full((n, 1), d["ENV_TILES"] - 1), angles)[:, 0, :3]
+    e = np.zeros((n, 3), np.float32)
+    if mat.pca:
+        g = mat.defines["TEXEL_LAYERS"]
+        for i in range(3):
+            tiles = (3 * vi[:, i : i + 1] + np.arange(3)[None]).repeat(g, axis=1) * g + np.tile(
+                np.arange(g), 3
+            )
+            h = _env_lookup(table, tiles, angles).reshape(n, 3, 4 * g)  # (n, c, slots)
+            e += vw[:, i : i + 1] * np.einsum("nch,nh->nc", h, data)
+        return np.maximum(e, 0.0)  # the table maps the data to linear radiance
+    else:
+        assert mat.model is not None
+        layers = mat.defines["VIEW_LAYERS"]
+        k = mat.model.basis.count
+        env = _env_lookup(table, np.broadcast_to(np.arange(layers), (n, layers)), angles)
+        env = env.reshape(n, 4 * layers)[:, : 3 * k].reshape(n, k, 3)
+        x = data.reshape(n, -1, layers * 4)[..., : 3 * k].reshape(n, -1, k, 3)
+        for i in range(3):
+            xv = x[np.arange(n), vi[:, i]]  # (n, K, 3)
+            e += vw[:, i : i + 1] * np.einsum("nkc,nkc->nc", env, xv)
+    return _env_transfer(mat, e, phi)
+
+
 def evaluate_dense(mat: RenderMaterial, taps: Taps, view: ArrayLike, light: ArrayLike) -> F32:
     """``decode.glsl`` (``DECODE_DENSE``): the dense sample (n, 3) at level 0 of ``taps``,
     interpolated among the enclosing view and light samples (3 x 3 images)."""
@@ -242,10 +318,11 @@ def radiance(
     light_ts: ArrayLike,
     light_color: ArrayLike,
     filter: str = "full",
+    env: tuple[EnvironmentTable, ArrayLike] | None = None,
 ) -> F32:
     """``btf.frag`` up to the display transform: linear radiance (n, 3) at points with
     tangent-space view vectors (n, 3), vectors to the lights (n, L, 3) and light colours times
-    intensities (L, 3)."""
+    intensities (L, 3); with ``env`` (a table and the frames' angles (n, 3)), its light too."""
     taps = Taps.at(mat, st, lod, filter)
     data = None if mat.is_dense else taps.data(mat)
     lt = np.asarray(light_ts, dtype=np.float64).reshape(len(taps.texels), -1, 3)
@@ -260,6 +337,8 @@ def radiance(
         )
         up = (vec[:, 2] > 0)[:, None]
         out += np.where(up, col[li] * e / np.einsum("ni,ni->n", vec, vec)[:, None], 0.0)
+    if env is not None and data is not None:
+        out += evaluate_env(mat, env[0], data, view_ts, env[1])
     return out
 
 
@@ -295,3 +374,46 @@ def ground_truth(
             w = (vw[:, a] * lw[:, b])[:, None]
             out += (w * data[vi[:, a], li[:, b], r, c]).astype(np.float32)
     return out
+
+
+def environment_ground_truth(
+    btf: BTF,
+    qmap: QuiltingMap | None,
+    st: ArrayLike,
+    view_ts: ArrayLike,
+    env: Environment,
+    angles: ArrayLike,
+    intensity: float = 1.0,
+) -> F32:
+    """The dense BTF lit by ``env``, sharing nothing with the coefficient path: at each point
+    (nearest output texel through ``qmap``, tangent-space view, frame ``angles`` as
+    ``output='env'`` reports them), the sum over the map's pixels above the surface of radiance
+    times solid angle times the BTF interpolated barycentrically among the enclosing measured
+    view and light directions: (n, 3)."""
+    st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+    f = np.floor(st).astype(np.intp)
+    if qmap is None:
+        r, c = np.mod(f[:, 1], btf.data.shape[2]), np.mod(f[:, 0], btf.data.shape[3])
+    else:
+        ho, wo = qmap.size
+        rc = qmap.indices[np.mod(f[:, 1], ho), np.mod(f[:, 0], wo)].astype(np.intp)
+        r, c = rc[:, 0], rc[:, 1]
+    d, weighted = environment_pixels(env)
+    vi, vw = btf.views.enclosing(_unit(view_ts).reshape(-1, 3))
+    data = np.asarray(btf.data)
+    frames = frame_matrices(angles)
+    out = np.zeros((len(st), 3), np.float32)
+    cache: dict[bytes, NDArray[np.float64]] = {}
+    for n, rot in enumerate(frames):
+        key = np.round(rot, 9).tobytes()
+        if key not in cache:  # the lights' weights (L, 3) of this frame
+            local = d @ rot
+            up = local[:, 2] > 0
+            li, lw = btf.lights.enclosing(local[up])
+            w = np.zeros((len(btf.lights), 3))
+            np.add.at(w, li.ravel(), (lw[..., None] * weighted[up][:, None, :]).reshape(-1, 3))
+            cache[key] = w
+        w = cache[key]
+        for a in range(3):
+            out[n] += vw[n, a] * np.einsum("lc,lc->c", w, data[vi[n, a], :, r[n], c[n]])
+    return out * np.float32(intensity)

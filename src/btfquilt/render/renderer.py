@@ -1,4 +1,5 @@
-"""The headless GL renderer: a material on a mesh, under point lights, through ``shaders/``.
+"""The headless GL renderer: a material on a mesh, under point lights and an environment,
+through ``shaders/``.
 
 moderngl on EGL (:mod:`.context`): Mesa's llvmpipe where there is no GPU, the GPU where there is.
 Textures and uniforms come from :class:`~.material.RenderMaterial`; the same files drive the
@@ -17,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import BtfquiltError
 from .camera import Camera, PointLight
 from .context import check_gl_error, create_context, unbind_framebuffer
+from .environment import EnvironmentTable, background_map, env_defines, environment_frame
 from .glsl import shader_source
 from .material import MAX_LIGHTS, RenderMaterial, Texture
 from .mesh import Mesh
@@ -24,7 +26,7 @@ from .reference import FILTERS, TONEMAPS
 
 __all__ = ["OUTPUTS", "OVERLAYS", "Renderer"]
 
-OUTPUTS = {"display": 0, "linear": 1, "st": 2, "view": 3, "light": 4}
+OUTPUTS = {"display": 0, "linear": 1, "st": 2, "view": 3, "light": 4, "env": 5}
 OVERLAYS = {"none": 0, "quilting-map": 1, "seams": 2}
 _DTYPES = {"rgba8": ("f1", 4), "rgba16f": ("f2", 4), "rgb16f": ("f2", 3), "rg16ui": ("u2", 2),
            "rgba16ui": ("u2", 4)}  # fmt: skip
@@ -34,7 +36,10 @@ def _upload(ctx: moderngl.Context, t: Texture) -> Any:
     dtype, comps = _DTYPES[t.format]
     base = np.ascontiguousarray(t.levels[0])
     tex: Any
-    if t.array:
+    if t.volume:
+        depth, h, w, _ = base.shape
+        tex = ctx.texture3d((w, h, depth), comps, base.tobytes(), dtype=dtype)
+    elif t.array:
         layers, h, w, _ = base.shape
         tex = ctx.texture_array((w, h, layers), comps, base.tobytes(), dtype=dtype)
     else:
@@ -49,15 +54,20 @@ def _upload(ctx: moderngl.Context, t: Texture) -> Any:
     else:
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     tex.repeat_x = tex.repeat_y = t.wrap == "repeat"
+    if t.volume:
+        tex.repeat_z = t.wrap == "repeat"
     return tex
 
 
 def _set(prog: moderngl.Program, name: str, value: Any) -> None:
-    """Set a uniform the linker kept (unused ones are optimized away)."""
+    """Set a uniform the linker kept (unused ones are optimized away, and arrays cut after the
+    last element used)."""
     u: Any = prog.get(name, None)
     if u is None:
         return
     if isinstance(value, np.ndarray):
+        if value.ndim == 2 and value.shape[1] == u.dimension and len(value) > u.array_length:
+            value = value[: u.array_length]
         u.write(np.ascontiguousarray(value, dtype=value.dtype).tobytes())
     else:
         u.value = value
@@ -88,7 +98,7 @@ class Renderer:
         self.ctx = ctx or create_context()
         self.material = material
         self.size = (w, h)
-        defines = material.defines
+        defines = {**material.defines, **env_defines(material)}
         try:
             self.program = self.ctx.program(
                 vertex_shader=shader_source("btf.vert", defines),
@@ -104,6 +114,12 @@ class Renderer:
             _set(self.program, name, unit)
         for name, value in material.uniforms.items():
             _set(self.program, name, value)
+        self._env_unit = len(self.textures)
+        self.environment: EnvironmentTable | None = None
+        self._env_texture: Any = None
+        self._background: tuple[Any, Any, Any] | None = None  # program, vao, map texture
+        self._env_rotation = 0.0
+        self.set_environment(None)
         self._fbos: dict[str, moderngl.Framebuffer] = {}
         self._vaos: dict[int, tuple[Mesh, moderngl.VertexArray]] = {}
         check_gl_error(self.ctx, "setting up the renderer")
@@ -132,7 +148,60 @@ class Renderer:
             self._vaos[key] = (mesh, vao)  # keep the mesh alive: ids are reused
         return self._vaos[key][1]
 
+    def set_environment(self, table: EnvironmentTable | None, rotation_deg: float = 0.0) -> None:
+        """Light the following frames by ``table`` (built for this material) turned by
+        ``rotation_deg`` about +y, besides the point lights; None: the point lights alone."""
+        if not np.isfinite(rotation_deg):
+            raise BtfquiltError(f"expected degrees, got {rotation_deg!r}", field="--env-rotation")
+        if table is not self.environment or self._env_texture is None:
+            if self._env_texture is not None:
+                self._env_texture.release()
+            volume = np.zeros((1, 1, 1, 4), np.uint8) if table is None else table.texture.levels[0]
+            tex = _upload(self.ctx, Texture([volume], "rgba8", False, "linear", volume=True))
+            self._env_texture, self.environment = tex, table
+            _set(self.program, "u_env", self._env_unit)
+            if table is not None:
+                for name, value in table.uniforms.items():
+                    _set(self.program, name, value)
+        _set(self.program, "u_env_on", int(table is not None))
+        _set(self.program, "u_env_frame", environment_frame(rotation_deg).T.copy())
+        self._env_rotation = float(rotation_deg)
+
+    def _draw_background(self, vp: NDArray[Any]) -> None:
+        """The environment behind the object (``background.frag``), at its rotation."""
+        assert self.environment is not None
+        if self._background is None or self._background[2][1] is not self.environment:
+            if self._background is not None:
+                self._background[2][0].release()
+            else:
+                prog = self.ctx.program(
+                    vertex_shader=shader_source("background.vert"),
+                    fragment_shader=shader_source("background.frag"),
+                )
+                self._background = (prog, self.ctx.vertex_array(prog, []), (None, None))
+            img = background_map(self.environment.environment, self.environment.intensity)
+            h, w = img.shape[:2]
+            tex = self.ctx.texture((w, h), 4, img.tobytes(), dtype="f2")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x, tex.repeat_y = True, False
+            self._background = (self._background[0], self._background[1], (tex, self.environment))
+        prog, vao, (tex, _) = self._background
+        tex.use(location=self._env_unit + 1)
+        _set(prog, "u_env_map", self._env_unit + 1)
+        _set(prog, "u_inv_view_proj", np.linalg.inv(vp).T.astype(np.float32))
+        _set(prog, "u_env_frame", environment_frame(self._env_rotation).T.copy())
+        for name in ("u_exposure", "u_tonemap"):
+            _set(prog, name, self.program[name].value)
+        self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+
     def release(self) -> None:
+        if self._env_texture is not None:
+            self._env_texture.release()
+        if self._background is not None:
+            prog, vao, (tex, _) = self._background
+            for obj in (tex, vao, prog):
+                obj.release()
         for tex, _ in self.textures.values():
             tex.release()
         for _, vao in self._vaos.values():
@@ -162,9 +231,10 @@ class Renderer:
         output: str = "display",
         uv_scale: float | tuple[float, float] = 1.0,
         model: ArrayLike | None = None,
-        background: tuple[float, float, float] = (0.06, 0.06, 0.07),
+        background: tuple[float, float, float] | str = (0.06, 0.06, 0.07),
     ) -> moderngl.Framebuffer:
-        """Draw one frame into the renderer's framebuffer (not read back; see :meth:`render`)."""
+        """Draw one frame into the renderer's framebuffer (not read back; see :meth:`render`).
+        ``background``: an RGB colour, or ``"environment"`` (the environment set, behind)."""
         for name, value, table in (
             ("filter", filter, FILTERS),
             ("tonemap", tonemap, TONEMAPS),
@@ -173,9 +243,10 @@ class Renderer:
         ):
             if value not in table:
                 raise BtfquiltError(f"expected one of {sorted(table)}, got {value!r}", field=name)
-        if not 1 <= len(lights) <= MAX_LIGHTS:
+        least = 0 if self.environment is not None else 1
+        if not least <= len(lights) <= MAX_LIGHTS:
             raise BtfquiltError(
-                f"expected 1 to {MAX_LIGHTS} point lights, got {len(lights)}", field="light"
+                f"expected {least} to {MAX_LIGHTS} point lights, got {len(lights)}", field="light"
             )
         w, h = self.size
         m = np.eye(4) if model is None else np.asarray(model, dtype=np.float64)
@@ -207,9 +278,15 @@ class Renderer:
         _set(p, "u_output", OUTPUTS[output])
         for tex, unit in self.textures.values():
             tex.use(location=unit)
+        self._env_texture.use(location=self._env_unit)
         fbo = self._fbo("display" if output == "display" else "float")
         fbo.use()
-        if output == "display":
+        if output == "display" and background == "environment":
+            if self.environment is None:
+                raise BtfquiltError("the background shows the environment: give one", field="--env")
+            fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+            self._draw_background(vp)
+        elif output == "display":
             fbo.clear(*background, 1.0, depth=1.0)
         else:  # data: zero where nothing is drawn
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)

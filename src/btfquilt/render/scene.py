@@ -174,18 +174,27 @@ def turntable_frames(
     lights: Sequence[PointLight],
     frames: int,
     orbit: str = "light",
+    env_rotation: float = 0.0,
     **kw: Any,
 ) -> Iterator[NDArray[np.uint8]]:
-    """``frames`` frames of one turn: the first light circles the mesh (``orbit='light'``) or
-    the camera does (``'camera'``), starting where it is, so the first frame is the still."""
+    """``frames`` frames of one turn: the first light circles the mesh (``orbit='light'``), the
+    camera does (``'camera'``) or the renderer's environment turns about +y (``'env'``, from
+    ``env_rotation`` degrees), starting where it is, so the first frame is the still."""
     lo, hi = mesh.bounds()
     centre = (lo + hi) / 2
     eye = np.asarray(camera.eye) - np.asarray(camera.target)
-    p = np.asarray(lights[0].position) - centre
+    if orbit == "light" and not lights:
+        raise BtfquiltError("the light orbits: give one (--light)", field="--orbit")
+    if orbit == "env" and renderer.environment is None:
+        raise BtfquiltError("the environment turns: give one (--env)", field="--orbit")
+    p = np.asarray(lights[0].position) - centre if lights else np.zeros(3)
     start = np.arctan2(p[0], p[2]) / (2 * np.pi)  # orbit_light's turns of the light's azimuth
     for i in range(frames):
         t = i / frames
-        if orbit == "light":
+        if orbit == "env":
+            renderer.set_environment(renderer.environment, env_rotation + 360.0 * t)
+            yield renderer.render(mesh, camera, lights, **kw)
+        elif orbit == "light":
             radius = float(np.hypot(p[0], p[2]))
             pos = centre + orbit_light(start + t, radius, float(p[1]))
             first = PointLight(tuple(pos), lights[0].intensity, lights[0].color)

@@ -1,7 +1,9 @@
 // The BTF program, fragment stage: the Quilting Map lookup and filtering (texels.glsl), the
 // decode for this view and each light (decode.glsl), inverse-square point lights, then the
 // display transform. u_output selects what is written: 0 display sRGB, 1 linear radiance, 2 the
-// inputs of the decode (st, lod) for tests, 3 the tangent-space view vector, 4 the first light's.
+// inputs of the decode (st, lod) for tests, 3 the tangent-space view vector, 4 the first light's,
+// 5 the frame's angles for the environment (environment.glsl). With u_env_on the environment
+// adds its light to the point lights' (of which there may be none).
 // u_overlay: 0 none, 1 the Quilting Map as false colour, 2 the seam map.
 // u_fill_color (the viewer's fill light; zero, none, elsewhere): a light below a point's horizon
 // is replaced there by a light from the camera's direction of this irradiance (per light).
@@ -12,6 +14,8 @@
 in vec2 v_uv;
 in vec3 v_view_ts;
 in vec3 v_light_ts[MAX_LIGHTS];
+in vec3 v_normal;
+in vec3 v_tangent;
 
 uniform int u_light_count;
 uniform vec3 u_light_color[MAX_LIGHTS];   // colour times intensity
@@ -43,6 +47,8 @@ void main()
     }
     if (u_output == 3) { frag_color = vec4(v_view_ts, 1.0); return; }
     if (u_output == 4) { frag_color = vec4(v_light_ts[0], 1.0); return; }
+    vec3 angles = env_angles(v_normal, v_tangent);
+    if (u_output == 5) { frag_color = vec4(angles, 1.0); return; }
 
     vec3 lights[MAX_LIGHTS];
     int n = min(u_light_count, MAX_LIGHTS);
@@ -52,8 +58,9 @@ void main()
         lights[l] = d.z > 0.0 ? d : toward_camera;   // below the horizon: the fill's direction
     }
     vec3 e[MAX_LIGHTS];
-    btf_eval(v_view_ts, lights, n, e);
-    vec3 radiance = vec3(0.0);
+    vec3 env;
+    btf_eval(v_view_ts, lights, n, e, env_texel(angles), env);
+    vec3 radiance = env;
     for (int l = 0; l < MAX_LIGHTS; ++l) {
         if (l >= n) continue;
         if (v_light_ts[l].z > 0.0) radiance += u_light_color[l] * e[l] / dot(v_light_ts[l], v_light_ts[l]);

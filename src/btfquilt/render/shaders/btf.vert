@@ -1,6 +1,6 @@
 // The BTF program, vertex stage: world position, the tangent frame, and per point light the
 // tangent-space vector to the light (its length gives the inverse-square falloff); the view
-// vector likewise. Needs: MAX_LIGHTS.
+// vector likewise; the world normal and tangent for the environment. Needs: MAX_LIGHTS.
 
 in vec3 a_position;
 in vec3 a_normal;
@@ -18,6 +18,8 @@ uniform vec2 u_uv_scale;
 out vec2 v_uv;
 out vec3 v_view_ts;
 out vec3 v_light_ts[MAX_LIGHTS];
+out vec3 v_normal;    // world: the frame the environment is turned into
+out vec3 v_tangent;
 
 void main()
 {
@@ -30,6 +32,8 @@ void main()
     v_view_ts = to_tangent * (u_camera - world.xyz);
     for (int l = 0; l < MAX_LIGHTS; ++l)
         v_light_ts[l] = l < u_light_count ? to_tangent * (u_light_pos[l] - world.xyz) : vec3(0.0, 0.0, 1.0);
+    v_normal = n;
+    v_tangent = t;
     v_uv = a_uv * u_uv_scale;
     gl_Position = u_view_proj * world;
 }

@@ -6,7 +6,8 @@
 //   0  per view sample: data x_v[k, c] for each view sample (the paper's layout; a view stage
 //      is expanded on the host): e_c = sum_i b_i sum_k y_k(light) x_vi[k, c].
 // Then rgb = max(0, TRANSFER_SRGB ? srgb_to_linear(e) : e).
-// Needs: DECODE_DENSE, DECODE_PCA, MAX_LIGHTS, TRANSFER_SRGB, VIEW_COUNT; for the compressed
+// The environment (environment.glsl) is lit through the same data and view weights.
+// Needs: DECODE_DENSE, DECODE_PCA, MAX_LIGHTS, TRANSFER_SRGB, VIEW_COUNT, the ENV_ defines; for the compressed
 // forms TEXEL_LAYERS, for the PCA form LIGHT_TABLE_RES, for the per-view form VIEW_LAYERS
 // (layers per view sample), LIGHT_ORDER, BASIS_HSH.
 // DECODE_DENSE 1: the dense sample itself (no model): the 4 taps of each of the 3 x 3 enclosing
@@ -15,6 +16,7 @@
 
 #include "views.glsl"
 #include "texels.glsl"
+#include "environment.glsl"
 
 vec3 srgb_to_linear(vec3 s)
 {
@@ -25,6 +27,17 @@ vec3 decode_transfer(vec3 e)
 {
 #if TRANSFER_SRGB
     e = srgb_to_linear(e);
+#endif
+    return max(e, 0.0);
+}
+
+// The environment's value e (sum_k x_k L_k) over the upper hemisphere of irradiance phi: in the
+// sRGB transfer domain e / phi is the lit directions' mean, decoded, times phi.
+vec3 env_transfer(vec3 e, vec3 phi)
+{
+#if TRANSFER_SRGB
+    vec3 safe = max(phi, vec3(1e-30));
+    e = mix(vec3(0.0), phi * srgb_to_linear(e / safe), vec3(greaterThan(phi, vec3(0.0))));
 #endif
     return max(e, 0.0);
 }
@@ -56,11 +69,13 @@ vec3 dense_taps(int image)
     return v;
 }
 
-void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS])
+// The environment (env_q: env_texel of the frame) is not in the dense form: out_env is 0.
+void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS], vec3 env_q, out vec3 out_env)
 {
     ivec3 vi;
     vec3 vw;
     view_weights(view, vi, vw);
+    out_env = vec3(0.0);
     for (int l = 0; l < MAX_LIGHTS; ++l) {
         out_e[l] = vec3(0.0);
         if (l >= n) continue;
@@ -83,8 +98,9 @@ uniform sampler2DArray u_light_table;  // RGBA8, layer 3 v + c, tile m / 4 along
 uniform vec4 u_lt_offset[3 * TEXEL_LAYERS];  // its values: offset + scale * texel, per (layer g
 uniform vec4 u_lt_scale[3 * TEXEL_LAYERS];   // of m, channel c) at index 3 g + c
 
-// Writes, for each of n lights (tangent-space unit directions), the decoded value into out_e.
-void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS])
+// Writes, for each of n lights (tangent-space unit directions), the decoded value into out_e,
+// and where u_env_on the environment's at the frame of texel coordinates env_q into out_env.
+void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS], vec3 env_q, out vec3 out_env)
 {
     ivec3 vi;
     vec3 vw;
@@ -124,17 +140,45 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
         }
         out_e[l] = decode_transfer(e);
     }
+    out_env = vec3(0.0);
+    if (u_env_on == 0) return;
+    vec4 ce[3 * TEXEL_LAYERS];
+    vec3 env_base = vec3(0.0);
+    for (int g = 0; g < TEXEL_LAYERS; ++g) {
+        for (int ch = 0; ch < 3; ++ch) {
+            ce[3 * g + ch] = c[g] * u_env_scale[3 * g + ch];
+            env_base[ch] += dot(c[g], u_env_offset[3 * g + ch]);
+        }
+    }
+    vec3 e = vec3(0.0);
+    for (int i = 0; i < 3; ++i) {
+        if (vw[i] == 0.0) continue;
+        vec3 ei = env_base;
+        for (int ch = 0; ch < 3; ++ch) {
+            int tile = (3 * vi[i] + ch) * TEXEL_LAYERS;
+            for (int g = 0; g < TEXEL_LAYERS; ++g)
+                ei[ch] += dot(ce[3 * g + ch], env_fetch(tile + g, env_q));
+        }
+        e += vw[i] * ei;
+    }
+    out_env = max(e, 0.0);   // the table maps the data to linear radiance
 }
 
 #else
 
 #include "basis.glsl"
 
-void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS])
+void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGHTS], vec3 env_q, out vec3 out_env)
 {
     ivec3 vi;
     vec3 vw;
     view_weights(view, vi, vw);
+    // The environment's coefficients, packed as the texels' layers (slot 3 k + c).
+    bool env = u_env_on != 0;
+    vec4 env_l[VIEW_LAYERS];
+    for (int g = 0; g < VIEW_LAYERS; ++g) env_l[g] = env ? env_value(g, g, env_q) : vec4(0.0);
+    vec4 env_acc[3];
+    for (int a = 0; a < 3; ++a) env_acc[a] = vec4(0.0);
     // Per light and layer, the basis value of each of the layer's 4 channels (k = channel / 3).
     vec4 y4[MAX_LIGHTS * VIEW_LAYERS];
     for (int l = 0; l < MAX_LIGHTS; ++l) {
@@ -159,6 +203,7 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
             x *= vw[i];
             for (int l = 0; l < MAX_LIGHTS; ++l)
                 if (l < n) acc[3 * l + g % 3] += x * y4[l * VIEW_LAYERS + g];
+            env_acc[g % 3] += x * env_l[g];
         }
     }
     for (int l = 0; l < MAX_LIGHTS; ++l) {
@@ -166,6 +211,9 @@ void btf_eval(vec3 view, vec3 lights[MAX_LIGHTS], int n, out vec3 out_e[MAX_LIGH
         vec3 e = vec3(a0.x + a0.w + a1.z + a2.y, a0.y + a1.x + a1.w + a2.z, a0.z + a1.y + a2.x + a2.w);
         out_e[l] = decode_transfer(e);
     }
+    vec4 a0 = env_acc[0], a1 = env_acc[1], a2 = env_acc[2];
+    vec3 e = vec3(a0.x + a0.w + a1.z + a2.y, a0.y + a1.x + a1.w + a2.z, a0.z + a1.y + a2.x + a2.w);
+    out_env = env ? env_transfer(e, env_irradiance(env_q)) : vec3(0.0);
 }
 
 #endif
