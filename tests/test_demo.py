@@ -36,7 +36,8 @@ def test_every_stage_runs_and_reports_what_it_made(demo):
     m = result["metrics"]
     assert m["compression_paper"]["ratio"] > 1 and m["compression_balanced"]["ratio"] > 10
     assert 0 < m["synthesis"]["seam_ratio"] < m["synthesis"]["seam_ratio_random"]
-    for name in ("report.html", "turntable.mp4", "fig4-torus-knot.png", "rate-distortion.png"):
+    names = ("report.html", "turntable.mp4", "fig4-torus-knot.png", "rate-distortion.png")
+    for name in (*names, "fig4-torus-knot-studio.png"):
         assert (out / name).stat().st_size > 1000
     assert json.loads((out / "metrics.json").read_text())["metrics"]["synthesis"]
 

@@ -147,6 +147,18 @@ DERIVED_TEXTURE_SHARE = 1e-3
 GOLDEN_MEAN = 1.5
 GOLDEN_P99 = 12
 
+#: Mitsuba (tests/test_mitsuba.py). The false-failure rate of its statistical tests, over all
+#: their comparisons together.
+MITSUBA_FALSE_FAILURE = 1e-6
+#: Mitsuba against the built-in sampler on one gentle heightfield, views and lights up to 45
+#: degrees, relative RMS per pair: their diffuse models agree at normal incidence and part
+#: towards grazing angles (Mitsuba's rough plastic is brighter; docs/mitsuba.md), plus the
+#: noise of 128 samples and what interreflection adds.
+MITSUBA_VS_BUILTIN_REL_RMS = 0.15
+#: The ratio of the RMS differences between two seeds at 4 and at 16 samples is 2; an RMS over
+#: a few thousand values of unequal variance is known to a few per cent.
+SPP_NOISE_RATIO = 0.25
+
 #: Compression (relative, unless named absolute).
 FIT_REGULARIZED = 2e-2  # relative RMS, default regularization, content decaying with degree
 PCA_SUBSPACE = 1e-4  # randomized subspace iteration vs exact eigenvectors (1 - |cos|)
@@ -163,6 +175,33 @@ HELDOUT_BELOW_CEILING_DB = 3.0
 #: A report's seconds, each rounded to 1 ms: n rounded stages sum to within (n + 1) times this
 #: of the rounded total.
 SECONDS_ROUNDING = 5e-4
+
+
+#: The environment's table (trilinear over tangent frames, 8-bit) in GL against the CPU mirror
+#: on GL's own fragment inputs: GL filters unorm8 at its own precision, as the light tables
+#: (measured 1.2 % RMS, 3.4 % of the maximum; RMS relative to the RMS value, largest relative to
+#: the largest value).
+GL_VS_CPU_ENV = {"rel_rms": 2e-2, "rel_max": 5e-2}
+#: The environment path (table and 8 bits) against the same model lit by the environment
+#: exactly (its decode at every pixel of the map above the surface, summed): RMS relative to
+#: the RMS value (measured on the texel PCA fitted in the sRGB transfer domain, 16x16: 4.5 %
+#: for the pebbles, 9.3 % for the beetle, whose linear light coefficients the affine map from the
+#: data fits least well).
+ENV_VS_MODEL_REL_RMS = 0.12
+#: The paper's preset lit by an environment against the dense BTF lit by it (the independent
+#: reference), per built-in material, on the plane under the studio, sky and white
+#: environments, 16x16 texels: RMS relative to the RMS value. Measured: pebbles 1.7-6.1 %,
+#: weave 2.4-9.5 %, leather 1.6-5.8 %; the beetle's iridescent highlights escape light SH of
+#: order 4 (17-86 %, the sun's highlight the worst), as they do under a point light.
+ENV_VS_DENSE_REL_RMS = {
+    "pebbles": {"studio": 0.04, "sky": 0.1, "white": 0.08},
+    "weave": {"studio": 0.05, "sky": 0.14, "white": 0.08},
+    "leather": {"studio": 0.04, "sky": 0.1, "white": 0.08},
+    "beetle": {"studio": 0.45, "sky": 1.0, "white": 0.25},
+}
+#: The dense reference's quadrature (the map's pixels, the measured lights interpolated) of a
+#: Lambertian BTF under a uniform environment against the exact value (rho / pi): relative.
+ENV_LAMBERT = 3e-2
 
 
 def assert_close(

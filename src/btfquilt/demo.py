@@ -130,6 +130,7 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
     from .io import crop
     from .preview import save_contact_sheet
     from .render.camera import Camera, PointLight
+    from .render.environment import EnvironmentTable, builtin_environment
     from .render.exposure import auto_exposure, exposed
     from .render.material import REALTIME_COMPONENTS, RenderMaterial
     from .render.mesh import plane, torus_knot
@@ -154,7 +155,8 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
         "synthesis": "synthesis.png", "qmap_png": "quilting-map.png",
         "fig3a": "fig3a-light-1.png", "fig3b": "fig3b-light-2.png",
         "fig3c": "fig3c-view-1.png", "fig3d": "fig3d-view-2.png",
-        "fig4": "fig4-torus-knot.png", "seams": "fig4-seams.png", "turntable": "turntable.mp4",
+        "fig4": "fig4-torus-knot.png", "fig4env": "fig4-torus-knot-studio.png",
+        "seams": "fig4-seams.png", "turntable": "turntable.mp4",
         "rd": "rate-distortion.png", "side": "compression-side-by-side.png",
         "report": "report.html", "metrics": "metrics.json",
     }  # fmt: skip
@@ -243,7 +245,7 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
     def renders() -> dict[str, Any]:
         with Renderer(mat, (n, n)) as r:
             exposure = auto_exposure(r, flat, view1, [light1])  # one for every figure
-            kw = {"exposure": exposure, "tonemap": "aces"}
+            kw: dict[str, Any] = {"exposure": exposure, "tonemap": "aces"}
             shots = {
                 "fig3a": (flat, view1, [light1], {}), "fig3b": (flat, view1, [light2], {}),
                 "fig3c": (flat, view1, [light1, light2], {}),
@@ -254,14 +256,20 @@ def run_demo(out: str | os.PathLike[str], opts: DemoOptions, force: bool = False
             t = time.perf_counter()
             for key, (mesh, cam, lights, extra) in shots.items():
                 save_png(r.render(mesh, cam, lights, **kw, **extra), paths[key], force)
+            # Figure 4 again, lit by the studio environment alone (exposed for it).
+            r.set_environment(EnvironmentTable.build(builtin_environment("studio"), mat))
+            env_exposure = auto_exposure(r, knot, knot_cam, [])
+            save_png(r.render(knot, knot_cam, [], exposure=env_exposure), paths["fig4env"], force)
+            r.set_environment(None)
             stills = time.perf_counter() - t
         m = n - n % 2 if n <= 384 else 384
         t = time.perf_counter()
         with Renderer(mat, (m, m)) as r:
             frames = turntable_frames(r, knot, knot_cam, knot_lights, opts.frames, "light", **kw)
             write_video(frames, paths["turntable"], 24, force, total=opts.frames)
-        return {"exposure": round(exposure, 3), "seconds_per_still": round(stills / len(shots), 3),
-                "seconds_stills": round(stills, 3),
+        return {"exposure": round(exposure, 3),
+                "seconds_per_still": round(stills / (len(shots) + 1), 3),
+                "seconds_stills": round(stills, 3), "env_exposure": round(env_exposure, 3),
                 "seconds_turntable": round(time.perf_counter() - t, 3),
                 "gpu_bytes": mat.info["gpu_bytes_total"],
                 "dense_sample_bytes_float16": mat.info["dense_bytes_float16"],
@@ -340,7 +348,8 @@ _SYNTHESIS_COLUMNS: list[_Column] = [
 ]
 
 _RENDERING_COLUMNS: list[_Column] = [
-    ("exposure", "exposure (set from the frame, for every figure)", _fixed(3)),
+    ("exposure", "exposure (set from the frame, for every point-lit figure)", _fixed(3)),
+    ("env_exposure", "exposure under the studio environment", _fixed(3)),
     ("seconds_per_still", "seconds per still", _fixed(3)),
     ("seconds_turntable", "turntable (s)", _fixed(2)),
     ("components", "texel components decoded", lambda v: f"{v[0]} of {v[1]}"),
@@ -471,8 +480,9 @@ the material itself.</p>
 <h2>Rendering (the paper's figures)</h2>{_fields(m["rendering"], _RENDERING_COLUMNS)}
 <div class="row">{fig("fig3a", "(a) light position 1")}{fig("fig3b", "(b) light position 2")}</div>
 <div class="row">{fig("fig3c", "(c) viewpoint 1")}{fig("fig3d", "(d) viewpoint 2")}</div>
-<div class="row">{fig("fig4", "figure 4: a complex object (torus knot)")}
-{fig("seams", "the same with the seam map")}</div>
+<div class="row">{fig("fig4", "figure 4: a complex object (torus knot), two point lights")}
+{fig("fig4env", "the same lit by the studio environment (through the light coefficients)")}</div>
+<div class="row">{fig("seams", "figure 4 with the seam map")}</div>
 <figure><video src="{names["turntable"]}" controls loop muted autoplay></video>
 <figcaption>turntable: the light orbits the object</figcaption></figure>
 </body></html>

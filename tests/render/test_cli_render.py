@@ -91,3 +91,43 @@ def test_bad_arguments_get_one_clear_line(bundle, tmp_path, capsys, extra, field
 def test_a_missing_bundle_is_named(tmp_path, capsys):
     assert main(["render", str(tmp_path / "none.btfc"), "-o", str(tmp_path / "x.png")]) == 2
     assert "none.btfc" in capsys.readouterr().err
+
+
+def test_render_by_an_environment_with_its_background_and_turning(
+    bundle, qmap_file, tmp_path, capsys
+):
+    png, mp4 = tmp_path / "env.png", tmp_path / "env.mp4"
+    args = ["render", str(bundle), "-o", str(png), "--qmap", str(qmap_file), "--size", "64x48"]
+    args += ["--env", "sky", "--env-rotation", "40", "--background", "--json"]
+    args += ["--camera", "eye=0,0.3,4;target=0,1.5,0"]  # looking up: sky behind the knot
+    assert main([*args, "--turntable", str(mp4), "--frames", "3", "--orbit", "env"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["lights"] == [] and report["environment"]["name"] == "sky"
+    assert report["environment"]["rotation_deg"] == 40.0
+    img = np.asarray(Image.open(png)).astype(int)
+    assert img[0, :, 2].mean() > img[0, :, 0].mean() + 20  # the blue sky, top row
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(mp4))
+    assert frames == 3
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--background"], "--background: has no effect without an environment (--env)"),
+        (["--env-intensity", "2"], "--env-intensity: has no effect without an environment"),
+        (["--env", "studi"], "did you mean 'studio'?"),
+        (["--env", "studio", "--env-intensity", "nan"], "--env-intensity"),
+        (["--env", "studio", "--orbit", "light", "--turntable", "t.mp4"], "--orbit: the light"),
+        (["--env", "missing.hdr"], "missing.hdr: --env: no such file"),
+    ],
+)
+def test_environment_options_are_checked(bundle, tmp_path, capsys, extra, message):
+    out = tmp_path / "x.png"
+    extra = [str(tmp_path / e) if e.endswith((".hdr", ".mp4")) else e for e in extra]
+    try:
+        code = main(["render", str(bundle), "-o", str(out), "--size", "32x24", *extra])
+    except SystemExit as e:  # a parse error
+        code = e.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()

@@ -169,6 +169,10 @@ def _render(a: argparse.Namespace) -> dict[str, Any]:
     mesh = get_mesh(a.mesh)
     camera = parse_camera(a.camera) if a.camera else default_camera(mesh)
     lights = scene_lights(mesh, a.light) if a.light or not a.env else []
+    if a.turntable and a.orbit == "light" and not lights:
+        raise BtfquiltError("the light orbits: give one (--light)", field="--orbit")
+    if a.turntable and a.orbit == "env" and not a.env:
+        raise BtfquiltError("the environment turns: give one (--env)", field="--orbit")
     material = load_material(
         a.bundle, a.qmap, a.components or None, a.dense, any_sample=a.any_sample
     )

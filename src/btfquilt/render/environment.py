@@ -68,8 +68,9 @@ F64 = NDArray[np.float64]
 ENV_GRID = (16, 32, 16)
 #: The map's resolution for the sums over directions (columns, rows), area-averaged.
 ENV_PIXELS = (128, 64)
-#: The largest map read (columns).
+#: The largest map read (columns), and file.
 MAX_ENV_EDGE = 16384
+MAX_ENV_BYTES = 1 << 30
 BUILTIN_ENVIRONMENTS = ("studio", "sky", "white")
 #: A 3D texture's edge that WebGL2 desktop drivers give (the guaranteed minimum is 256).
 _TEXTURE_EDGE = 2048
@@ -210,7 +211,9 @@ def _normalized(name: str, radiance: F64) -> Environment:
     return Environment(name, (radiance / e.mean()).astype(np.float32))
 
 
-def background_map(env: Environment, intensity: float = 1.0, cols: int = 1024) -> F32:
+def background_map(
+    env: Environment, intensity: float = 1.0, cols: int = 1024
+) -> NDArray[np.float16]:
     """The map as the background shows it: at most ``cols`` wide, times ``intensity``,
     (rows, cols, 4) float16 (alpha 1)."""
     cols = min(cols, env.radiance.shape[1])
@@ -282,8 +285,19 @@ def load_environment(path: str | os.PathLike[str]) -> Environment:
         raise BtfquiltError(
             "expected an equirectangular .hdr or .exr map", path=path, field="--env"
         )
-    with open_regular(path, what="an environment map") as f:
-        data = f.read(1 << 31)
+
+    def refused(mode: int) -> BtfquiltError:
+        return BtfquiltError("not a regular file; expected an environment map", path=path)
+
+    def unreadable(e: OSError) -> BtfquiltError:
+        if isinstance(e, FileNotFoundError):
+            return BtfquiltError("no such file", path=path, field="--env")
+        return BtfquiltError(f"cannot read ({e.strerror or e})", path=path, field="--env")
+
+    with open_regular(path, refused=refused, unreadable=unreadable) as f:
+        if os.fstat(f.fileno()).st_size > MAX_ENV_BYTES:
+            raise BtfquiltError(f"over {MAX_ENV_BYTES} bytes", path=path, field="--env")
+        data = f.read()
     image = open_image(data, str(path))
     if image.kind not in ("hdr", "exr"):
         raise BtfquiltError(
@@ -389,10 +403,11 @@ def grid_coefficients(
 
 
 def grid_angles(grid: tuple[int, int, int] = ENV_GRID) -> tuple[F64, F64, F64]:
-    """The table's sample angles: theta (row centres), phi (column centres), psi (from 0, the
-    last sample 2 pi, equal to the first)."""
+    """The table's sample angles: theta (from pole to pole: a normal along the up axis, as a
+    level floor's, is a sample), phi (column centres), psi (from 0, the last sample 2 pi, equal
+    to the first)."""
     nt, nphi, npsi = grid
-    theta = (np.arange(nt) + 0.5) * np.pi / nt
+    theta = np.arange(nt) * np.pi / (nt - 1)
     phi = (np.arange(nphi) + 0.5) * 2 * np.pi / nphi
     psi = np.arange(npsi + 1) * 2 * np.pi / npsi
     return theta, phi, psi
@@ -472,8 +487,7 @@ class EnvironmentTable:
         lo = np.zeros((n_groups + 1, 4))
         span = np.zeros((n_groups + 1, 4))
         for gi in range(n_groups + 1):
-            sel = tiles[group == gi]
-            lo[gi], span[gi] = sel.min(axis=(0, 1, 2, 3)), np.ptp(sel, axis=(0, 1, 2, 3))
+            lo[gi], span[gi] = _zero_code(tiles[group == gi])
         safe = np.where(span > 0, span, 1.0)
         q = np.rint((tiles - lo[group, None, None, None]) * (255.0 / safe[group, None, None, None]))
         q = q.clip(0, 255).astype(np.uint8)
@@ -533,6 +547,16 @@ def _pca_light_functions(mat: RenderMaterial, texels: int = 256, grid: int = 16)
         target = (fit @ lin.transpose(1, 0, 2).reshape(len(y), -1)).reshape(k, len(data), 3)
         out[v] = (pinv @ target.transpose(1, 0, 2).reshape(len(data), -1)).reshape(-1, k, 3)
     return out
+
+
+def _zero_code(values: F32) -> tuple[F64, F64]:
+    """The 8-bit range (offset, span) per slot of ``values`` (..., 4) in which 0 is a code, so
+    that no light reads as exactly none."""
+    lo = np.minimum(values.min(axis=(0, 1, 2, 3)), 0.0).astype(np.float64)
+    hi = np.maximum(values.max(axis=(0, 1, 2, 3)), 0.0).astype(np.float64)
+    step = (hi - lo) / 254.0
+    zero = np.ceil(-lo / np.where(step > 0, step, 1.0))
+    return -zero * step, 255.0 * step
 
 
 def env_defines(mat: RenderMaterial, grid: tuple[int, int, int] = ENV_GRID) -> dict[str, int]:

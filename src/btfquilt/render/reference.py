@@ -230,7 +230,7 @@ def _env_lookup(table: EnvironmentTable, tiles: NDArray[np.intp], angles: ArrayL
         np.stack(
             [
                 a[:, 2] * d["ENV_PSI"] / (2 * np.pi) + 0.5,
-                np.clip(a[:, 0] * d["ENV_THETA"] / np.pi, 0.5, d["ENV_THETA"] - 0.5),
+                a[:, 0] * (d["ENV_THETA"] - 1) / np.pi + 0.5,
                 a[:, 1] * d["ENV_PHI"] / (2 * np.pi) + 1.0,
             ],
             axis=1,
@@ -389,7 +389,9 @@ def environment_ground_truth(
     (nearest output texel through ``qmap``, tangent-space view, frame ``angles`` as
     ``output='env'`` reports them), the sum over the map's pixels above the surface of radiance
     times solid angle times the BTF interpolated barycentrically among the enclosing measured
-    view and light directions: (n, 3)."""
+    view and light directions: (n, 3). Below the lowest measured light the BTF's cosine is
+    carried on to the horizon (the lowest ring's values scaled by cos theta / cos theta_ring):
+    a value holds the cosine, which is 0 at the horizon."""
     st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
     f = np.floor(st).astype(np.intp)
     if qmap is None:
@@ -402,6 +404,7 @@ def environment_ground_truth(
     vi, vw = btf.views.enclosing(_unit(view_ts).reshape(-1, 3))
     data = np.asarray(btf.data)
     frames = frame_matrices(angles)
+    lowest = float(np.cos(btf.lights.theta.max()))
     out = np.zeros((len(st), 3), np.float32)
     cache: dict[bytes, NDArray[np.float64]] = {}
     for n, rot in enumerate(frames):
@@ -410,6 +413,7 @@ def environment_ground_truth(
             local = d @ rot
             up = local[:, 2] > 0
             li, lw = btf.lights.enclosing(local[up])
+            lw = lw * np.minimum(local[up][:, 2] / lowest, 1.0)[:, None]
             w = np.zeros((len(btf.lights), 3))
             np.add.at(w, li.ravel(), (lw[..., None] * weighted[up][:, None, :]).reshape(-1, 3))
             cache[key] = w

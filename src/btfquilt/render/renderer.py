@@ -167,7 +167,7 @@ class Renderer:
         _set(self.program, "u_env_frame", environment_frame(rotation_deg).T.copy())
         self._env_rotation = float(rotation_deg)
 
-    def _draw_background(self, vp: NDArray[Any]) -> None:
+    def _draw_background(self, vp: NDArray[Any], exposure: float, tonemap: int) -> None:
         """The environment behind the object (``background.frag``), at its rotation."""
         assert self.environment is not None
         if self._background is None or self._background[2][1] is not self.environment:
@@ -190,8 +190,8 @@ class Renderer:
         _set(prog, "u_env_map", self._env_unit + 1)
         _set(prog, "u_inv_view_proj", np.linalg.inv(vp).T.astype(np.float32))
         _set(prog, "u_env_frame", environment_frame(self._env_rotation).T.copy())
-        for name in ("u_exposure", "u_tonemap"):
-            _set(prog, name, self.program[name].value)
+        _set(prog, "u_exposure", exposure)
+        _set(prog, "u_tonemap", tonemap)
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         vao.render(moderngl.TRIANGLES, vertices=3)
 
@@ -285,9 +285,10 @@ class Renderer:
             if self.environment is None:
                 raise BtfquiltError("the background shows the environment: give one", field="--env")
             fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-            self._draw_background(vp)
+            self._draw_background(vp, float(exposure), TONEMAPS[tonemap])
         elif output == "display":
-            fbo.clear(*background, 1.0, depth=1.0)
+            red, green, blue = (float(x) for x in background)
+            fbo.clear(red, green, blue, 1.0, depth=1.0)
         else:  # data: zero where nothing is drawn
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         # Back faces culled: the BTF is defined for views above the surface (and a closed

@@ -1,12 +1,13 @@
 // Environment lighting through the light coefficients (btfquilt.render.environment): a table
 // over tangent frames, (theta, phi) of the normal and psi of the tangent about the environment's
-// up axis, read with trilinear filtering. A tile holds 4 values per frame: for the per-view form
-// the environment's coefficients L_k (slot 3 k + c, as the texels), for the texel-PCA form per
-// view sample v, channel c and group g of 4 components sum_k G_v[m, k, c] L_k (tile
-// (3 v + c) G + g); the last tile, the upper hemisphere's irradiance Phi. 8-bit, dequantized by
-// u_env_offset + u_env_scale * texel per group (group 3 g + c for the PCA form, g per view; the
-// last for Phi). Tiles of (ENV_PHI + 2) x ENV_THETA texels (phi wrapped by a column each side)
-// lie ENV_TILES_X across; psi runs along the depth, ENV_PSI + 1 samples from 0 to 2 pi.
+// up axis (theta from pole to pole), read with trilinear filtering. A tile holds 4 values per
+// frame: for the per-view form the environment's coefficients L_k (slot 3 k + c, as the texels),
+// for the texel-PCA form per view sample v, channel c and group g of 4 components
+// sum_k G_v[m, k, c] L_k (tile (3 v + c) G + g); the last tile, the upper hemisphere's
+// irradiance Phi. 8-bit, dequantized by u_env_offset + u_env_scale * texel per group (group
+// 3 g + c for the PCA form, g per view; the last for Phi). Tiles of (ENV_PHI + 2) x ENV_THETA
+// texels (phi wrapped by a column each side) lie ENV_TILES_X across; psi runs along the depth,
+// ENV_PSI + 1 samples from 0 to 2 pi.
 // Needs: ENV_THETA, ENV_PHI, ENV_PSI, ENV_GROUPS, ENV_TILES_X, ENV_TILES.
 
 #include "common.glsl"
@@ -35,7 +36,7 @@ vec3 env_angles(vec3 n_world, vec3 t_world)
 vec3 env_texel(vec3 a)
 {
     return vec3(a.y * float(ENV_PHI) / (2.0 * BTF_PI) + 1.0,
-                clamp(a.x * float(ENV_THETA) / BTF_PI, 0.5, float(ENV_THETA) - 0.5),
+                a.x * float(ENV_THETA - 1) / BTF_PI + 0.5,
                 a.z * float(ENV_PSI) / (2.0 * BTF_PI) + 0.5);
 }
 
