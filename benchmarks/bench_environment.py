@@ -64,18 +64,9 @@ def model_lit_exactly(mat: RenderMaterial, env: Any, st: Any, view: Any, angles:
     local = d @ frame_matrices(angles[:1])[0]  # the plane: one frame
     up = local[:, 2] > 0
     n = int(up.sum())
-    return np.array(
-        [
-            np.einsum(
-                "pc,pc->c",
-                reference.evaluate(
-                    mat, np.repeat(x[None], n, 0), np.repeat(v[None], n, 0), local[up]
-                ),
-                weighted[up],
-            )
-            for x, v in zip(data, view, strict=True)
-        ]
-    )
+    lights = np.tile(local[up], (len(data), 1))
+    f = reference.evaluate(mat, np.repeat(data, n, 0), np.repeat(view, n, 0), lights)
+    return np.einsum("npc,pc->nc", f.reshape(len(data), n, 3), weighted[up])
 
 
 def table_errors(mat: RenderMaterial, env: Any) -> dict[str, Any]:

@@ -123,18 +123,9 @@ def test_the_table_lights_as_the_model_lit_exactly(gl_ctx, forms, studio):
     local = d @ frame_matrices(angles[:1])[0]  # the plane: one frame
     up = local[:, 2] > 0
     n = int(up.sum())
-    exact = np.array(
-        [
-            np.einsum(
-                "pc,pc->c",
-                reference.evaluate(
-                    mat, np.repeat(x[None], n, 0), np.repeat(v[None], n, 0), local[up]
-                ),
-                weighted[up],
-            )
-            for x, v in zip(data, view, strict=True)
-        ]
-    )
+    lights = np.tile(local[up], (len(data), 1))
+    f = reference.evaluate(mat, np.repeat(data, n, 0), np.repeat(view, n, 0), lights)
+    exact = np.einsum("npc,pc->nc", f.reshape(len(data), n, 3), weighted[up])
     assert _rel(gl, exact) < ENV_VS_MODEL_REL_RMS
 
 
@@ -238,7 +229,7 @@ def test_bad_environments_are_refused_with_the_file_named(tmp_path):
         resolve_environment("studi")
     bad = tmp_path / "bad.hdr"
     bad.write_bytes(b"not an hdr at all")
-    with pytest.raises(BtfquiltError, match="bad.hdr"):
+    with pytest.raises(BtfquiltError, match=r"bad\.hdr"):
         load_environment(bad)
     with pytest.raises(BtfquiltError, match="expected an equirectangular"):
         load_environment(tmp_path / "sky.png")
