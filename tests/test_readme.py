@@ -32,14 +32,19 @@ SECONDS = 600
 pytestmark = pytest.mark.slow
 
 
-def blocks(language: str) -> list[str]:
-    return re.findall(rf"```{language}\n(.*?)```", README.read_text(), re.DOTALL)
+def blocks(language: str, text: str | None = None) -> list[str]:
+    return re.findall(rf"```{language}\n(.*?)```", text or README.read_text(), re.DOTALL)
 
 
 def commands() -> list[list[str]]:
-    """The README's ``btfquilt`` command lines (the set-up block of ``make`` is the CI's)."""
+    """The README's ``btfquilt`` command lines (the set-up block of ``make`` is the CI's), but
+    those of "On a cluster", which need a cluster and a bucket: tests/compress/test_cluster.py
+    and test_object_storage.py run them against real ones."""
+    text = README.read_text()
+    start = text.index("## On a cluster")
+    text = text[:start] + text[text.index("\n## ", start + 1) :]
     out = []
-    for block in blocks("sh"):
+    for block in blocks("sh", text):
         for line in block.splitlines():
             argv = shlex.split(line, comments=True)
             if argv and argv[0] == "btfquilt":

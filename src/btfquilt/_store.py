@@ -101,6 +101,24 @@ class Members:
             path, fld = self._where(key)
             raise BtfquiltError(f"cannot read ({e.strerror or e})", path=path, field=fld) from None
 
+    def read(self, key: str, limit: int) -> bytes:
+        """At most ``limit`` bytes of member ``key``, a regular file (checked again as opened)."""
+        path = self.root / key
+
+        def cannot_read(e: OSError) -> BtfquiltError:
+            return BtfquiltError(f"cannot read ({e.strerror or e})", path=path)
+
+        try:
+            with open_regular(
+                path,
+                follow_links=False,
+                refused=lambda mode: BtfquiltError("expected a file; refused", path=path),
+                unreadable=cannot_read,
+            ) as f:  # a regular file when checked, refused if replaced since
+                return f.read(limit)
+        except OSError as e:
+            raise cannot_read(e) from None
+
     def check(self, key: str, *, required: bool | None = None) -> os.stat_result | None:
         """The ``lstat`` of member ``key`` if it is a non-empty regular file in real folders of
         the store; None if it is absent and not ``required`` (default: shards are, when
@@ -161,19 +179,7 @@ def read_json(members: Members, key: str) -> Any:
             f"{st.st_size} bytes; metadata over {MAX_METADATA_BYTES} bytes is refused", path=path
         )
 
-    def cannot_read(e: OSError) -> BtfquiltError:
-        return BtfquiltError(f"cannot read ({e.strerror or e})", path=path)
-
-    try:
-        with open_regular(
-            path,
-            follow_links=False,
-            refused=lambda mode: BtfquiltError("expected a file; refused", path=path),
-            unreadable=cannot_read,
-        ) as f:  # a regular file when checked, refused if replaced since
-            text = f.read(MAX_METADATA_BYTES + 1)
-    except OSError as e:
-        raise cannot_read(e) from None
+    text = members.read(key, MAX_METADATA_BYTES + 1)
     if len(text) > MAX_METADATA_BYTES:
         raise BtfquiltError(f"metadata over {MAX_METADATA_BYTES} bytes is refused", path=path)
     depth = _depth(text)

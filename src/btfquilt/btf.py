@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._atomic import STORE, atomic_dir, deferred_interrupt, kind_of
+from ._remote import RemoteMembers, StoreURL, location, remote_atomic_dir, remote_bytes
 from ._store import Members, describe, read_json, shard_key
 from .directions import MAX_DIRECTIONS, DirectionSet
 from .errors import BtfquiltError
@@ -106,7 +107,7 @@ class BTF:
     name: str = "btf"
     color_space: str = "linear-srgb"
     provenance: dict[str, Any] = field(default_factory=dict)
-    path: Path | None = None
+    path: Path | StoreURL | None = None
 
     def __post_init__(self) -> None:
         where = self.path
@@ -216,7 +217,7 @@ class BTF:
         dtype: str = "float16",
         force: bool = False,
         progress: bool = False,
-    ) -> Path:
+    ) -> Path | StoreURL:
         """Write to a ``.btf.zarr`` store atomically; see the module docstring for the layout."""
         from ._progress import progress_bar
 
@@ -274,7 +275,7 @@ class BTFWriter:
 
     def __init__(
         self,
-        path: str | os.PathLike[str],
+        path: str | os.PathLike[str] | StoreURL,
         views: DirectionSet,
         lights: DirectionSet,
         size: tuple[int, int],
@@ -286,7 +287,7 @@ class BTFWriter:
     ) -> None:
         if dtype not in DTYPES:
             raise BtfquiltError(f"expected float16 or float32, got {dtype!r}", field="dtype")
-        self.path = Path(path)
+        self.path = location(path)
         self._head = BTF(
             np.zeros((len(views), len(lights), 1, 1, 3), np.float32),
             views,
@@ -306,7 +307,12 @@ class BTFWriter:
         import zarr
 
         with contextlib.ExitStack() as stack:
-            tmp = stack.enter_context(atomic_dir(self.path, self._force, kind=STORE))
+            output: contextlib.AbstractContextManager[Path | StoreURL] = (
+                atomic_dir(self.path, self._force, kind=STORE)
+                if isinstance(self.path, Path)
+                else remote_atomic_dir(self.path, self._force, kind=STORE)
+            )
+            tmp = stack.enter_context(output)
             with deferred_interrupt():
                 self._group = zarr.open_group(store=str(tmp), mode="w", zarr_format=3)
                 self._group.attrs.update(self._head.attrs())
@@ -366,7 +372,7 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _table(attrs: Mapping[str, Any], key: str, path: Path) -> DirectionSet:
+def _table(attrs: Mapping[str, Any], key: str, path: Path | StoreURL) -> DirectionSet:
     t = attrs.get(key)
     if not isinstance(t, dict) or "theta_deg" not in t or "phi_deg" not in t:
         raise BtfquiltError(
@@ -396,7 +402,7 @@ def _int_tuple(value: Any, positive: bool) -> tuple[int, ...] | None:
     return tuple(value)
 
 
-def _codec_names(codecs: Any, where: Path, fld: str) -> list[tuple[str, Any]]:
+def _codec_names(codecs: Any, where: Path | StoreURL, fld: str) -> list[tuple[str, Any]]:
     """(name, configuration) of each codec of a list of Zarr v3 codec entries, all known."""
     if not isinstance(codecs, list) or not codecs:
         raise BtfquiltError(
@@ -422,7 +428,7 @@ def _codec_names(codecs: Any, where: Path, fld: str) -> list[tuple[str, Any]]:
     return out
 
 
-def _check_array(meta: Any, where: Path) -> bool:
+def _check_array(meta: Any, where: Path | StoreURL) -> bool:
     """Check the data array's metadata before Zarr reads it, without allocating anything;
     returns whether its chunks carry CRC-32C checksums."""
     if not isinstance(meta, dict):
@@ -531,16 +537,22 @@ class _Head:
     checksums: bool
 
 
-def _read_head(path: Path) -> _Head:
+def _read_head(path: Path | StoreURL) -> _Head:
     """Read and validate a store's group and array metadata (no Zarr, nothing allocated)."""
-    path = Path(path)
-    if not path.exists():
-        raise BtfquiltError("no such file or folder", path=path)
-    members = Members(path) if path.is_dir() else None
-    group = None if members is None else read_json(members, "zarr.json")
-    if members is None or group is None:
-        what = kind_of(path) or ("a folder without zarr.json" if path.is_dir() else "a file")
-        raise BtfquiltError(f"{what}, expected a BTF store (.btf.zarr)", path=path)
+    members: Members | None
+    if isinstance(path, StoreURL):  # objects: no folder to look at first
+        members = RemoteMembers(path)
+        group = read_json(members, "zarr.json")
+        if group is None:
+            raise BtfquiltError("no zarr.json there, expected a BTF store (.btf.zarr)", path=path)
+    else:
+        if not path.exists():
+            raise BtfquiltError("no such file or folder", path=path)
+        members = Members(path) if path.is_dir() else None
+        group = None if members is None else read_json(members, "zarr.json")
+        if members is None or group is None:
+            what = kind_of(path) or ("a folder without zarr.json" if path.is_dir() else "a file")
+            raise BtfquiltError(f"{what}, expected a BTF store (.btf.zarr)", path=path)
     where = path / "zarr.json"
     if not isinstance(group, dict) or group.get("zarr_format") != 3:
         raise BtfquiltError("not a Zarr v3 store (expected zarr_format 3)", path=where)
@@ -586,7 +598,7 @@ def _read_head(path: Path) -> _Head:
     return _Head(members, attrs, views, lights, meta, checksums)
 
 
-def open_btf(path: str | os.PathLike[str]) -> BTF:
+def open_btf(path: str | os.PathLike[str] | StoreURL) -> BTF:
     """Open a ``.btf.zarr`` store lazily, validating its layout and direction tables.
 
     The store's files are read as untrusted input (:mod:`btfquilt._store`): metadata bounded in
@@ -596,15 +608,21 @@ def open_btf(path: str | os.PathLike[str]) -> BTF:
     """
     import zarr
 
+    from ._remote import remote_store
     from ._zarr_store import CheckedStore, StoreArray
 
-    path = Path(path)
+    path = location(path)
     head = _read_head(path)
     # Stores written with checksums have every shard; older ones left out all-zero views.
     head.members.require_shards = head.checksums
     try:
         array = zarr.open_array(
-            store=CheckedStore(head.members), path="data", mode="r", zarr_format=3
+            store=remote_store(head.members)
+            if isinstance(head.members, RemoteMembers)
+            else CheckedStore(head.members),
+            path="data",
+            mode="r",
+            zarr_format=3,
         )
     except BtfquiltError:
         raise
@@ -694,7 +712,7 @@ class _Stats:
         return {"min": self.lo, "max": self.hi, "mean_rgb": [round(float(x), 6) for x in mean]}
 
 
-def _recorded_stats(attrs: Mapping[str, Any], path: Path) -> dict[str, Any] | None:
+def _recorded_stats(attrs: Mapping[str, Any], path: Path | StoreURL) -> dict[str, Any] | None:
     """The value statistics a store's writer recorded (None in stores of older versions)."""
     stats = attrs.get("stats")
     if stats is None:
@@ -717,7 +735,7 @@ def _recorded_stats(attrs: Mapping[str, Any], path: Path) -> dict[str, Any] | No
 
 
 def _description(
-    path: Path | None,
+    path: Path | StoreURL | None,
     shape: tuple[int, ...],
     views: DirectionSet,
     lights: DirectionSet,
@@ -776,11 +794,13 @@ def describe_btf(btf: BTF, *, progress: bool | None = None) -> dict[str, Any]:
     )
 
 
-def describe_store(path: str | os.PathLike[str], *, progress: bool | None = None) -> dict[str, Any]:
+def describe_store(
+    path: str | os.PathLike[str] | StoreURL, *, progress: bool | None = None
+) -> dict[str, Any]:
     """:func:`describe_btf` of the store at ``path``, from its metadata alone where its writer
     recorded the values' statistics (since this version); stores of older versions are read,
     one view at a time. Reads no shard, so checks no checksum: ``btfquilt info --verify`` does."""
-    path = Path(path)
+    path = location(path)
     head = _read_head(path)
     stats = _recorded_stats(head.attrs, path / "zarr.json")
     if stats is None:
@@ -803,9 +823,11 @@ def describe_store(path: str | os.PathLike[str], *, progress: bool | None = None
     )
 
 
-def store_bytes(path: str | os.PathLike[str]) -> int:
-    """Bytes on disk of a file or a folder store."""
-    p = Path(path)
+def store_bytes(path: str | os.PathLike[str] | StoreURL) -> int:
+    """Bytes on disk of a file or a folder store (stored under its URL, for a URL)."""
+    p = location(path)
+    if isinstance(p, StoreURL):
+        return remote_bytes(p)
     if p.is_file():
         return p.stat().st_size
     return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())

@@ -20,14 +20,14 @@ class BtfquiltError(Exception):
     ----------
     message : str
         What is wrong and what was expected.
-    path : path-like, optional
-        The file or store concerned; prefixed to the message.
+    path : path-like or URL, optional
+        The file or store concerned (its ``str``); prefixed to the message.
     field : str, optional
         The field, attribute or argument concerned.
     """
 
     def __init__(
-        self, message: str, *, path: str | PathLike[str] | None = None, field: str | None = None
+        self, message: str, *, path: str | PathLike[str] | object = None, field: str | None = None
     ) -> None:
         self.path = None if path is None else str(path)
         self.field = field

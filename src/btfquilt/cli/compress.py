@@ -22,8 +22,18 @@ def add_compress(sub: Any) -> None:
         "channels, one byte each) : payload bytes (the bundle's arrays, not its manifest or a "
         "Quilting Map); see docs/format-bundle.md.",
     )
-    p.add_argument("input", help="a BTF store, NAME.btf.zarr")
-    p.add_argument("-o", "--output", required=True, help="output bundle, NAME.btfc")
+    p.add_argument(
+        "input",
+        nargs="+",
+        help="a BTF store, NAME.btf.zarr (a path or a URL: s3://BUCKET/NAME.btf.zarr); "
+        "several: each to OUTPUT/NAME.btfc, on one scheduler",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="output bundle, NAME.btfc; with several inputs, an existing folder",
+    )
     p.add_argument(
         "--preset", default="balanced", help="paper, balanced or small (default balanced)"
     )
@@ -88,12 +98,15 @@ def _compress(a: argparse.Namespace) -> dict[str, Any]:
     from ..btf import open_btf
     from ..compress.run import compress_to_bundle
 
-    check_outputs([a.input], {"-o": a.output})
+    if len(a.input) > 1:
+        return _compress_many(a)
+    [source] = a.input
+    check_outputs([source], {"-o": a.output})
     check_output(a.output, a.force, BUNDLE)
     check_name(a.output, "bundle", "-o")
     cfg = _compress_config(a)
     return compress_to_bundle(
-        open_btf(a.input),
+        open_btf(source),
         cfg,
         a.output,
         holdout=not a.no_holdout,
@@ -101,6 +114,62 @@ def _compress(a: argparse.Namespace) -> dict[str, Any]:
         scheduler=a.scheduler,
         tile=a.tile,
     )
+
+
+def _compress_many(a: argparse.Namespace) -> dict[str, Any]:
+    """Several stores, each to OUTPUT/NAME.btfc: a line per material as it ends (a JSON object
+    with --json); the exit status is 2 if any failed, and the last line names them."""
+    import json
+    import sys
+
+    from .._remote import location
+    from ..compress.run import compress_bundles
+
+    folder = Path(a.output)
+    if not folder.is_dir():
+        raise BtfquiltError(
+            "with several inputs, -o is an existing folder for their bundles", path=folder
+        )
+    jobs: list[tuple[str, Path]] = []
+    for src in a.input:
+        name = location(src).name.removesuffix("/")
+        for ending in (".btf.zarr", ".zarr"):
+            name = name.removesuffix(ending)
+        out = folder / f"{name}.btfc"
+        if any(out == o for _, o in jobs):
+            raise BtfquiltError(f"two inputs are both named {name!r}", path=out, field="-o")
+        jobs.append((src, out))
+    cfg = _compress_config(a)
+
+    def said(src: str, result: dict[str, Any] | BtfquiltError) -> None:
+        if isinstance(result, BtfquiltError):
+            line = (
+                json.dumps({"input": src, "error": str(result)})
+                if a.json
+                else f"{src}: failed: {result}"
+            )
+        elif a.json:
+            line = json.dumps(result)
+        else:
+            line = (
+                f"{src}: {result['ratio']:.1f}:1, PSNR {result['psnr']:.2f} dB, "
+                f"{result['seconds_compress']:.1f} s -> {result['output']}"
+            )
+        print(line, flush=True)
+        sys.stderr.flush()
+
+    failed = compress_bundles(
+        jobs,
+        cfg,
+        said=said,
+        holdout=not a.no_holdout,
+        force=a.force,
+        scheduler=a.scheduler,
+        tile=a.tile,
+    )
+    if failed:
+        raise BtfquiltError(f"{len(failed)} of {len(jobs)} materials failed: {', '.join(failed)}")
+    return {"materials": len(jobs), "failed": 0, "outputs": [str(o) for _, o in jobs]}
 
 
 def add_evaluate_compression(sub: Any) -> None:

@@ -8,7 +8,7 @@ import os
 import re
 import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,13 @@ from .config import (
 from .memory import compress
 from .metrics import holdout_split, interpolation_errors, model_errors
 
-__all__ = ["compress_to_bundle", "compressor", "heldout_psnr", "scheduler_address"]
+__all__ = [
+    "compress_bundles",
+    "compress_to_bundle",
+    "compressor",
+    "heldout_psnr",
+    "scheduler_address",
+]
 
 #: Seconds to reach a Dask scheduler (a TCP connection first, then Dask's handshake).
 CONNECT_TIMEOUT = 5.0
@@ -72,22 +78,102 @@ def compressor(
         return
     address, host, port = scheduler_address(scheduler)
     try:  # a plain connection first: refused or unreachable in seconds, without Dask's retries
-        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+        probe = socket.create_connection((host, port), timeout=CONNECT_TIMEOUT)
     except OSError as e:
         raise BtfquiltError(
             f"cannot reach the Dask scheduler at {scheduler!r} ({e.strerror or e})",
             field="--scheduler",
         ) from None
+    with probe:  # a Dask scheduler greets first; Dask's client would wait for ever
+        try:
+            greeted = address.startswith("tls://") or bool(probe.recv(1))
+        except OSError:
+            greeted = False
+    if not greeted:
+        raise BtfquiltError(
+            f"cannot connect to the Dask scheduler at {scheduler!r} (no Dask greeting in "
+            f"{CONNECT_TIMEOUT:.0f} s: not a Dask scheduler?)",
+            field="--scheduler",
+        )
+    with _quiet_dask():
+        client = _connect(scheduler, address)
+        try:
+            yield lambda btf, config, **kw: compress_tiled(
+                btf, config, tile=tile, client=client, **kw
+            )
+        finally:
+            with contextlib.suppress(Exception):  # a scheduler that is gone: nothing to close
+                client.close(timeout=CONNECT_TIMEOUT)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Dask's own log lines (a lost connection, its retries) held back: the command says what
+    went wrong on one line."""
+    import logging
+
+    import distributed  # noqa: F401  (its import sets its loggers' levels)
+
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    logs = [logging.getLogger(n) for n in ["distributed", *names]]
+    levels = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for log, level in zip(logs, levels, strict=True):
+            log.setLevel(level)
+
+
+def _version() -> str:
+    from importlib.metadata import version
+
+    return version("btfquilt")
+
+
+def _connect(scheduler: str, address: str) -> Any:
+    """A client of the scheduler at ``address`` that has workers running this btfquilt."""
+    from importlib.metadata import version
+
     from distributed import Client
 
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as e:
+        why = (
+            f"no answer in {CONNECT_TIMEOUT:.0f} s"
+            if isinstance(e, TimeoutError)
+            else "it does not speak Dask's protocol"
+        )
         raise BtfquiltError(
-            f"cannot reach the Dask scheduler at {scheduler!r} ({e})", field="--scheduler"
+            f"cannot connect to the Dask scheduler at {scheduler!r} ({why})", field="--scheduler"
         ) from None
-    with client:
-        yield lambda btf, config, **kw: compress_tiled(btf, config, tile=tile, client=client, **kw)
+    try:
+        try:
+            client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+        except TimeoutError:
+            raise BtfquiltError(
+                f"the Dask scheduler at {scheduler!r} has no workers (waited "
+                f"{CONNECT_TIMEOUT:.0f} s); start some with `dask worker {address}`",
+                field="--scheduler",
+            ) from None
+        # importlib's function, not ours: a worker without btfquilt can still run it.
+        found = client.run(version, "btfquilt", on_error="return")
+        ours = _version()
+        other = {w: v if isinstance(v, str) else "none" for w, v in found.items() if v != ours}
+        if other:
+            worker, theirs = sorted(other.items())[0]
+            raise BtfquiltError(
+                f"{len(other)} of {len(found)} workers run another btfquilt (worker {worker}: "
+                f"{theirs}, here: {ours}); every worker needs this version",
+                field="--scheduler",
+            )
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.close(timeout=CONNECT_TIMEOUT)
+        raise
+    return client
 
 
 def heldout_psnr(
@@ -121,6 +207,40 @@ def compress_to_bundle(
     check_output(out, force, BUNDLE)
     with compressor(scheduler, tile) as run:
         return _compress_to_bundle(btf, config, out, run, holdout, force, progress)
+
+
+def compress_bundles(
+    jobs: Sequence[tuple[str, Path]],
+    config: CompressionConfig,
+    *,
+    said: Callable[[str, dict[str, Any] | BtfquiltError], None],
+    holdout: bool = True,
+    force: bool = False,
+    progress: bool | None = None,
+    scheduler: str | None = None,
+    tile: int | None = None,
+) -> list[str]:
+    """Compress each store ``(input, bundle)`` of ``jobs`` in turn on one scheduler (one
+    connection to a cluster); ``said(input, report or error)`` as each ends. A material that
+    fails does not stop the others; a cluster that is lost does (the error is raised). Returns
+    the inputs that failed."""
+    from ..btf import open_btf
+
+    failed = []
+    with compressor(scheduler, tile) as run:
+        for src, out in jobs:
+            try:
+                check_output(out, force, BUNDLE)
+                btf = open_btf(src)
+                report = _compress_to_bundle(btf, config, out, run, holdout, force, progress)
+            except BtfquiltError as e:
+                if e.field == "--scheduler":  # the cluster is gone: so is every other's
+                    raise
+                failed.append(src)
+                said(src, e)
+            else:
+                said(src, report)
+    return failed
 
 
 def _compress_to_bundle(

@@ -7,8 +7,8 @@ the view stage, projects onto the view basis as it goes, and keeps only the tile
 
 1. *view basis* (with the view stage): the V x V Gram matrix of the light coefficients over the
    texels of :func:`~._arithmetic.view_sample` (a strided subset of a few of the store's chunk
-   tiles, whatever the tile size of the fit), summed, then its top eigenvectors
-   (:func:`~._arithmetic.view_basis`);
+   tiles, whatever the tile size of the fit; in bands of rows, each task's coefficients
+   bounded), summed, then its top eigenvectors (:func:`~._arithmetic.view_basis`);
 2. *fit*: per tile, the (n, J*K*3) texel vectors; they stay where they were computed (in memory
    locally, on the workers of a cluster);
 3. *texel PCA*: :func:`~.pca.fit_pca` over those blocks through the :class:`~.pca.Blocks`
@@ -27,8 +27,10 @@ holds the PCA's D x D statistics and the gathered coefficients (the output's siz
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -36,8 +38,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._blas import one_blas_thread
-from .._progress import progress_bar, progress_counter
+from .._progress import progress_counter
+from .._remote import StoreURL
 from ..btf import BTF, open_btf
+from ..directions import DirectionSet
 from ..errors import BtfquiltError
 from ._arithmetic import (
     VIEW_BATCH,
@@ -90,24 +94,51 @@ def _fit(
     sel: NDArray[np.intp] | None,
     transfer: str,
     stride: int = 1,
+    start: int = 0,
 ) -> F32:
-    """The light coefficients (n, K, 3) of view ``v`` at the tile's texels (every ``stride``-th)."""
+    """The light coefficients (n, K, 3) of view ``v`` at the tile's texels (every ``stride``-th
+    from the ``start``-th, row-major)."""
     r0, r1, c0, c1 = tile
-    return fit_view(btf, v, p, sel, transfer, slice(r0, r1), slice(c0, c1), stride)
+    if start == 0:
+        return fit_view(btf, v, p, sel, transfer, slice(r0, r1), slice(c0, c1), stride)
+    a = fit_view(btf, v, p, sel, transfer, slice(r0, r1), slice(c0, c1))
+    return np.ascontiguousarray(a[start::stride])  # a copy: the band's others are let go
+
+
+#: The most light coefficients (V x n x K x 3, float32) one task of the view statistics holds:
+#: a chunk's texels are split into bands of rows (its Gram matrix is the sum of theirs), so that
+#: a worker needs no memory for a whole chunk's.
+GRAM_TASK_BYTES = 64 << 20
+
+
+def _gram_bands(chunks: Sequence[Tile], v: int, k: int) -> list[tuple[Tile, int, int]]:
+    """(band, stride, start) of the texels of :func:`~._arithmetic.view_sample`: the same
+    texels as the whole chunks', in bands of at most :data:`GRAM_TASK_BYTES` of coefficients."""
+    out = []
+    for i, stride in view_sample(chunks):
+        r0, r1, c0, c1 = chunks[i]
+        w = c1 - c0
+        rows = max(1, GRAM_TASK_BYTES * stride // (v * k * 3 * 4 * w))
+        for a in range(r0, r1, rows):
+            start = (-(a - r0) * w) % stride  # the chunk's row-major stride, carried on
+            out.append(((a, min(a + rows, r1), c0, c1), stride, start))
+    return out
 
 
 def _gram_task(
     src: _Local | str,
     tile: Tile,
     stride: int,
+    start: int,
     p: F32,
     sel: NDArray[np.intp] | None,
     transfer: str,
 ) -> F64:
-    """V x V Gram matrix of the light coefficients at every ``stride``-th texel of ``tile``."""
+    """V x V Gram matrix of the light coefficients at every ``stride``-th texel of ``tile``
+    from the ``start``-th."""
     btf = _source(src)
     v = btf.shape[0]
-    coef = np.stack([_fit(btf, i, tile, p, sel, transfer, stride) for i in range(v)])
+    coef = np.stack([_fit(btf, i, tile, p, sel, transfer, stride, start) for i in range(v)])
     return gram(coef.reshape(v, -1))
 
 
@@ -209,50 +240,134 @@ class _Threads:
         blocks.clear()
 
 
+#: Seconds between looks at the futures' states while waiting on a cluster.
+_POLL = 0.05
+#: Seconds between asking the scheduler for its workers (and whether it still answers).
+_WATCH = 1.0
+#: Seconds a cluster may be without workers, or its scheduler without an answer, before the run
+#: is given up (a worker the nanny restarts is back well within it).
+LOST_TIMEOUT = 10.0
+
+
 class _Cluster:
-    """A ``dask.distributed`` client: tasks run on its workers, kept results stay there."""
+    """A ``dask.distributed`` client: tasks run on its workers, kept results stay there.
+
+    Waiting watches the cluster: a scheduler that stops answering, or that has had no workers
+    for :data:`LOST_TIMEOUT` seconds, ends the run with a one-line error, and so do tasks that
+    kill their workers (Dask gives up on them); every future submitted is cancelled when the
+    run fails or is interrupted (:meth:`cancel`)."""
 
     def __init__(self, client: Any, progress: bool | None) -> None:
         self.client = client
         self.progress = progress
+        self.submitted: list[Any] = []
+        self._seen, self._lost_since = 0.0, None  # type: float, float | None
+
+    def _submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        future = self.client.submit(fn, *args, pure=False)
+        self.submitted.append(future)
+        return future
+
+    def _watch(self) -> None:
+        now = time.monotonic()
+        if now - self._seen < _WATCH:
+            return
+        self._seen = now
+        try:
+            workers = len(self.client.nthreads(callback_timeout=_WATCH * 3))
+            why = None if workers else "has no workers left"
+        except Exception:  # closed connections, timeouts: the scheduler is gone
+            why = "stopped answering"
+        if why is None:
+            self._lost_since = None
+            return
+        if self._lost_since is None:
+            self._lost_since = now
+        elif now - self._lost_since >= LOST_TIMEOUT:
+            raise BtfquiltError(
+                f"the Dask scheduler {why} (for {LOST_TIMEOUT:.0f} s); nothing was written",
+                field="--scheduler",
+            )
+
+    def _failed(self, future: Any) -> BtfquiltError:
+        if future.status == "cancelled":
+            return BtfquiltError(
+                "the Dask scheduler cancelled the tasks (its connection lost, or its workers "
+                "restarting); nothing was written",
+                field="--scheduler",
+            )
+        e = future.exception()
+        if isinstance(e, BtfquiltError):  # the input's fault, raised on a worker
+            return e
+        from distributed import KilledWorker
+
+        if isinstance(e, KilledWorker):
+            return BtfquiltError(
+                "tasks killed the workers that ran them (over a worker's memory limit? try "
+                "a smaller --tile)",
+                field="--scheduler",
+            )
+        raise e
 
     def _wait(self, futures: list[Any], desc: str) -> None:
-        from distributed import as_completed
-
-        for _ in progress_bar(
-            as_completed(futures), total=len(futures), desc=desc, unit="task", enabled=self.progress
-        ):
-            pass
+        """Wait for ``futures``, a progress step as each completes."""
+        pb = progress_counter(len(futures), desc=desc, unit="task", enabled=self.progress)
+        pending = list(futures)
+        try:
+            while pending:
+                still = []
+                for f in pending:
+                    status = f.status
+                    if status == "finished":
+                        pb.update()
+                    elif status in ("error", "cancelled"):  # "lost": Dask computes it again
+                        raise self._failed(f)
+                    else:
+                        still.append(f)
+                pending = still
+                if pending:
+                    self._watch()
+                    time.sleep(_POLL)
+        finally:
+            pb.close()
 
     def keep(self, fn: Callable[..., Any], calls: list[tuple[Any, ...]], desc: str) -> list[Any]:
-        futures = [self.client.submit(fn, *a, pure=False) for a in calls]
+        futures = [self._submit(fn, *a) for a in calls]
         self._wait(futures, desc)
         return futures
 
     def map(self, fn: Callable[..., Any], calls: list[tuple[Any, ...]], desc: str) -> list[Any]:
         futures = self.keep(fn, calls, desc)
         out: list[Any] = self.client.gather(futures)
-        for f in futures:
-            f.release()
+        self.release(futures)
         return out
 
     def map_sum(self, fn: Callable[..., Any], blocks: list[Any], args: tuple[Any, ...]) -> Any:
-        submit = self.client.submit
-        shared = [
-            self.client.scatter(a, broadcast=True) if isinstance(a, np.ndarray) else a for a in args
-        ]
-        parts = [submit(_call, fn, b, tuple(shared), pure=False) for b in blocks]
+        shared = []
+        for a in args:  # arrays once to every worker, not once per task
+            if isinstance(a, np.ndarray):
+                a = self.client.scatter(a, broadcast=True)
+                self.submitted.append(a)
+            shared.append(a)
+        parts = [self._submit(_call, fn, b, tuple(shared)) for b in blocks]
         while len(parts) > 1:
             parts = [
-                submit(_add, parts[i], parts[i + 1], pure=False) if i + 1 < len(parts) else parts[i]
+                self._submit(_add, parts[i], parts[i + 1]) if i + 1 < len(parts) else parts[i]
                 for i in range(0, len(parts), 2)
             ]
+        self._wait(parts, "sum")
         return parts[0].result()
 
     def release(self, blocks: list[Any]) -> None:
         for f in blocks:
             f.release()
         blocks.clear()
+
+    def cancel(self) -> None:
+        """Cancel every future this run submitted (a failed or interrupted run)."""
+        futures, self.submitted = self.submitted, []
+        with contextlib.suppress(Exception):  # a scheduler that is gone has nothing to cancel
+            self.client.cancel(futures, force=True)
 
 
 class TaskBlocks:
@@ -313,7 +428,6 @@ def compress_tiled(
     CompressedBTF
         The model of :func:`~.memory.compress`, up to floating-point summation order.
     """
-    v, _, h, w, _ = btf.shape
     lights, config = prepare(btf, config, light_index)
     runner: _Threads | _Cluster
     src: _Local | str
@@ -325,14 +439,35 @@ def compress_tiled(
                 "a cluster reads the BTF from its store: save it (BTF.save) and open_btf it",
                 field="scheduler",
             )
-        runner, src = _Cluster(client, progress), str(os.path.abspath(btf.path))
+        # Workers open the store by its URL, or by its absolute path on a shared file system.
+        where = btf.path if isinstance(btf.path, StoreURL) else btf.path.absolute()
+        runner, src = _Cluster(client, progress), str(where)
+    try:
+        return _passes(runner, src, btf, config, lights, light_index, tile)
+    except BaseException:  # a failed or interrupted run leaves no work on the cluster
+        if isinstance(runner, _Cluster):
+            runner.cancel()
+        raise
+
+
+def _passes(
+    runner: _Threads | _Cluster,
+    src: _Local | str,
+    btf: BTF,
+    config: CompressionConfig,
+    lights: DirectionSet,
+    light_index: Sequence[int] | None,
+    tile: int | None,
+) -> CompressedBTF:
+    v, _, h, w, _ = btf.shape
     tiles = tiles_for(btf, tile)
     p = fit_matrix(config.light_basis, lights, config.regularization).astype(np.float32)
     sel = None if light_index is None else np.asarray(light_index, dtype=np.intp)
     view_factor = None
     if config.view_stage == "pca":
         chunks = tiles_for(btf)  # the statistics' texels do not depend on ``tile``
-        calls = [(src, chunks[i], s, p, sel, config.transfer) for i, s in view_sample(chunks)]
+        bands = _gram_bands(chunks, v, config.light_basis.count)
+        calls = [(src, t, s, a, p, sel, config.transfer) for t, s, a in bands]
         grams = runner.map(_gram_task, calls, "view basis")
         view_factor = view_basis(np.sum(grams, axis=0), config.view_components)
     calls_fit = [(src, t, p, sel, config.transfer, view_factor) for t in tiles]

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._atomic import STORE, check_output
+from .._atomic import STORE
 from .._progress import progress_bar
+from .._remote import check_store_output, location
 from ..btf import BTF, BTFWriter, open_btf
 from ..directions import DirectionSet, direction_set
 from ..errors import BtfquiltError
@@ -79,10 +80,10 @@ def import_btf(
     """
     from . import open as open_source
 
-    src, out = Path(source), Path(output)
-    if out.exists() and src.exists() and out.resolve() == src.resolve():
+    src, out = Path(source), location(output)  # the output may be a URL (s3://...)
+    if isinstance(out, Path) and out.exists() and src.exists() and out.resolve() == src.resolve():
         raise BtfquiltError("the output would replace the source", path=out)
-    check_output(out, force, STORE)  # fail before decoding anything
+    check_store_output(out, force, STORE)  # fail before decoding anything
     btf = open_source(src, format)
     if crop is not None:
         btf = crop_btf(btf, crop)
