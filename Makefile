@@ -17,8 +17,10 @@ $(STAMP): pyproject.toml
 setup: setup-system $(STAMP)
 
 # Debian packages the later stages need, installed only when missing (fast when all are there):
-# EGL + Mesa for headless GL (llvmpipe without a GPU), Chromium for the browser viewer's tests.
-SYSTEM_PACKAGES := libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri chromium
+# EGL + Mesa for headless GL (llvmpipe without a GPU), Chromium for the browser viewer's tests,
+# LLVM 19 for Mitsuba's llvm_ad_rgb (Dr.Jit aborts with Debian's default LLVM 15; optional:
+# without it `sample --renderer mitsuba` falls back to scalar_rgb).
+SYSTEM_PACKAGES := libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri chromium libllvm19
 
 setup-system:
 	@missing=""; \

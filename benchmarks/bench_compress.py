@@ -14,9 +14,18 @@ line.
 
     python benchmarks/bench_compress.py [--stores DIR] [--materials beetle,pebbles] \
         [--repeat 3] [--crop 0:128,0:128] [--presets-only]
+    python benchmarks/bench_compress.py --cluster [--size 256] [--memory-limit 2GiB]
+
+``--cluster``: the first material's store compressed (balanced) in memory, on ``--scheduler
+threads`` and on 2 local workers (``dask worker``, 1 thread each, a memory limit below the dense
+input), from the local store and from the same store on an S3-compatible server (moto): wall
+time, peak memory per worker and bytes moved between workers, one run each.
 
 Stores are ``DIR/MATERIAL-256.btf.zarr`` (made with ``btfquilt sample`` when missing). The
-machine is shared: timings are noisy, so medians are reported.
+materials ``mitsuba-pebbles`` and ``mitsuba-weave`` are the built-in ones path-traced by Mitsuba 3
+(interreflection included) at ``--mitsuba-size`` (``DIR/mitsuba-NAME-SIZE.btf.zarr``, rendered
+when missing, see benchmarks/_path_traced.py). The machine is shared: timings are noisy, so
+medians are reported.
 """
 
 from __future__ import annotations
@@ -31,6 +40,8 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from _path_traced import PREFIX, path_traced_store
 
 BUDGETS = (130.0, 300.0)
 
@@ -140,10 +151,96 @@ def _summary(r: dict) -> dict:
     return {k: r.get(k) for k in SUMMARY}
 
 
+def _worker_peak() -> int:
+    """This worker process's peak resident memory, bytes."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _transfers(dask_worker: Any) -> int:
+    """Bytes this worker fetched from other workers."""
+    return int(sum(t["total"] for t in dask_worker.transfer_incoming_log))
+
+
+def _timed_cli(args: list[str], env: dict[str, str] | None = None) -> float:
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "btfquilt", *args], check=True, env=env,
+                   stdout=subprocess.DEVNULL)  # fmt: skip
+    return time.perf_counter() - t
+
+
+def cluster_bench(a: argparse.Namespace) -> None:
+    """--cluster: one store compressed (balanced) in memory, on --scheduler threads and on 2
+    local workers (1 thread each, a memory limit below the dense input), from a local store and
+    from a store on an S3-compatible server (moto, on loopback), in the same run."""
+    import os
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from compress.servers import Cluster, s3_server
+
+    size, limit = a.size, a.memory_limit
+    dense = 81 * 81 * size * size * 3 * 4
+    tmp = Path(tempfile.mkdtemp(prefix="bench-cluster-"))
+    store = Path(a.stores) / f"{a.materials.split(',')[0]}-{size}.btf.zarr"
+    if not store.exists():
+        _timed_cli(["sample", "--material", a.materials.split(",")[0], "--size", str(size),
+                    "-o", str(store)])  # fmt: skip
+    base = ["--no-holdout", "--force"]
+    tiled = ["--tile", str(a.tile)]  # tiles that fit a worker's memory limit
+    rows: dict[str, Any] = {}
+    rows["memory"] = {"seconds": _timed_cli(["compress", str(store), "-o", str(tmp / "m.btfc"),
+                                             *base])}  # fmt: skip
+    threads = ["compress", str(store), "-o", str(tmp / "t.btfc"), "--scheduler", "threads"]
+    rows["threads"] = {"seconds": _timed_cli([*threads, *tiled, *base])}
+    with s3_server(tmp, "bench-secret") as env:
+        env = {**os.environ, **env}
+        url = f"s3://btf/{store.name}"
+        _timed_cli(["import", str(store), "-o", url], env)
+        with Cluster(env=env) as cluster:
+            cluster.start(tmp)
+            cluster.add_workers(2, limit)
+            for name, src in (("cluster", str(store)), ("cluster_s3", url)):
+                before = cluster.workers()
+                secs = _timed_cli(["compress", src, "-o", str(tmp / f"{name}.btfc"),
+                                   "--scheduler", cluster.address, *tiled, *base], env)  # fmt: skip
+                with cluster.client() as c:
+                    peaks = c.run(_worker_peak)
+                    moved = sum(c.run(_transfers).values())
+                rows[name] = {
+                    "seconds": secs,
+                    "peak_mib_per_worker": sorted(round(v / 2**20) for v in peaks.values()),
+                    "bytes_between_workers": moved,
+                    "workers_restarted": len(before - cluster.workers()),
+                }
+                # The next run's peaks and transfers are its own: fresh workers.
+                with cluster.client() as c:
+                    c.restart()
+    print(f"\n{store.name}: 81 x 81 x {size} x {size}, dense float32 {dense / 2**20:.0f} MiB; "
+          f"2 workers x 1 thread, memory limit {limit}")  # fmt: skip
+    print(f"{'path':12} {'time s':>7} {'peak MiB/worker':>16} {'moved MiB':>10} {'restarts':>8}")
+    for name, r in rows.items():
+        peak = ",".join(map(str, r.get("peak_mib_per_worker", []))) or "-"
+        moved = r.get("bytes_between_workers")
+        print(f"{name:12} {r['seconds']:7.1f} {peak:>16} "
+              f"{'-' if moved is None else f'{moved / 2**20:.1f}':>10} "
+              f"{r.get('workers_restarted', '-'):>8}")  # fmt: skip
+    print(json.dumps({"benchmark": "compress_cluster", "size": size, "memory_limit": limit,
+                      "dense_bytes": dense, "paths": rows,
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%S")}))  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cluster", action="store_true", help="the cluster benchmark (see above)")
+    p.add_argument("--size", type=int, default=256, help="texels per side, --cluster")
+    p.add_argument("--memory-limit", default="2GiB", help="per worker, --cluster")
+    p.add_argument("--tile", type=int, default=64, help="tile edge of the tiled paths, --cluster")
     p.add_argument("--stores", default="/tmp/btfcache", help="folder of MATERIAL-256.btf.zarr")
-    p.add_argument("--materials", default="beetle,pebbles,weave,leather")
+    p.add_argument(
+        "--materials", default="beetle,pebbles,weave,leather,mitsuba-pebbles,mitsuba-weave"
+    )
+    p.add_argument(
+        "--mitsuba-size", type=int, default=64, help="texels of the path-traced materials"
+    )
     p.add_argument("--repeat", type=int, default=3, help="runs per preset (median time)")
     p.add_argument("--crop", help="ROW0:ROW1,COL0:COL1 of each store (a quicker run)")
     p.add_argument("--orders", default="3,4,5,6", help="SH orders tried for paper-at-budget")
@@ -157,6 +254,9 @@ def main() -> None:
     )
     p.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     a = p.parse_args()
+    if a.cluster:
+        cluster_bench(a)
+        return
     if a.child:
         store, crop, name, budget, order, mode = a.child
         rep = child(store, crop or None, name, float(budget) if budget else None, int(order), mode)
@@ -168,7 +268,9 @@ def main() -> None:
     results: dict[str, Any] = {"benchmark": "compress", "crop": a.crop, "materials": {}}
     for mat in a.materials.split(","):
         store = Path(a.stores) / f"{mat}-256.btf.zarr"
-        if not store.exists():
+        if mat.startswith(PREFIX):
+            store, _ = path_traced_store(mat[len(PREFIX) :], a.mitsuba_size, a.stores)
+        elif not store.exists():
             subprocess.run(
                 [
                     sys.executable,

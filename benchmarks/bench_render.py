@@ -5,8 +5,8 @@ Targets: on this 2-core machine's software GL (llvmpipe) at least 10 frames per 
 1920x1080 reported too, with the cost of each feature (filtering, number of lights, decode
 form); on a GPU at least 120 frames per second at 1920x1080. Environment lighting (the built-in
 studio, through the light coefficients) at most 1.5x the frame time of one point light at
-512x512: each form's frame lit by the environment alone and by it with the point light. GPU memory of the demo material
-and Quilting Map next to what the uncompressed BTF would need.
+512x512: each form's frame lit by the environment alone and by it with the point light. GPU
+memory of the demo material and Quilting Map next to what the uncompressed BTF would need.
 
 The demo material (beetle 64x64 at the UBO2003 directions, ``balanced``, decoded with the
 renderer's default REALTIME_COMPONENTS texel components; with all of them; ``paper`` for the

@@ -12,9 +12,13 @@ Targets on the 2-core build machine:
 
 Materials are sampled and compressed (preset ``paper``) once, in a temporary folder. Times are
 medians of repeated runs after a warm-up, with the default threads (the cores, up to 4) and, for
-the three time targets, on one thread. Prints a table, then one JSON line.
+the three time targets, on one thread. The seam table also has ``mitsuba-pebbles`` and
+``mitsuba-weave``: the built-in materials path-traced by Mitsuba 3 at 64x64, interreflection
+included (``--stores DIR/mitsuba-NAME-64.btf.zarr``, rendered when missing, see
+benchmarks/_path_traced.py; ``--no-path-traced`` leaves them out). Prints a table, then one
+JSON line.
 
-    python benchmarks/bench_synth.py [--repeat 5] [--quick]
+    python benchmarks/bench_synth.py [--repeat 5] [--quick] [--stores DIR] [--no-path-traced]
 """
 
 from __future__ import annotations
@@ -29,7 +33,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _path_traced import MATERIALS as PATH_TRACED
+from _path_traced import PREFIX, path_traced_store
 
+from btfquilt.btf import open_btf
 from btfquilt.compress import CompressedBTF, compress, preset
 from btfquilt.directions import ubo2003
 from btfquilt.sample import MATERIALS, make_material, sample_material
@@ -71,6 +78,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--quick", action="store_true", help="skip the 4096 case and the 256 sample")
+    p.add_argument("--stores", default="/tmp/btfcache", help="folder of the path-traced stores")
+    p.add_argument("--no-path-traced", action="store_true", help="only the built-in sampler's")
     a = p.parse_args()
     result: dict[str, Any] = {"benchmark": "synth"}
     with tempfile.TemporaryDirectory(dir=".") as tmpdir:
@@ -110,8 +119,13 @@ def main() -> None:
         )
 
         rows = []
-        for name in MATERIALS:
-            m = beetle if name == "beetle" else material(name, 64, tmp)
+        extra = [] if a.no_path_traced else [PREFIX + n for n in PATH_TRACED]
+        for name in [*MATERIALS, *extra]:
+            if name.startswith(PREFIX):
+                store, _ = path_traced_store(name[len(PREFIX) :], 64, a.stores)
+                m = compress(open_btf(store), preset("paper"), progress=False)
+            else:
+                m = beetle if name == "beetle" else material(name, 64, tmp)
             qm, _ = synthesize(m, (256, 256), 32, seed=0, progress=False)
             seconds = median_time(
                 lambda m=m: synthesize(m, (256, 256), 32, seed=0, progress=False), a.repeat
@@ -133,10 +147,10 @@ def main() -> None:
             "seam ratio over all samples, 64 -> 256, patch 32, seed 0 (target <= 1.5 with the "
             "defaults):"
         )
-        print("  material  overlap  time s  defaults  paper's method  random tiling")
+        print("  material         overlap  time s  defaults  paper's method  random tiling")
         for r in rows:
             print(
-                f"  {r['material']:8s}  {r['overlap']:7d}  {r['seconds']:6.3f}  "
+                f"  {r['material']:15s}  {r['overlap']:7d}  {r['seconds']:6.3f}  "
                 f"{r['seam_ratio']:8.3f}  {r['seam_ratio_paper_method']:14.3f}  "
                 f"{r['seam_ratio_random']:13.3f}"
             )

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-HEAVY = {"numba", "scipy", "moderngl", "dask", "asyncio", "zarr"}
+HEAVY = {"numba", "scipy", "moderngl", "dask", "asyncio", "zarr", "mitsuba", "drjit"}
 
 
 def modules_loaded(*args: str) -> set[str]:

@@ -13,10 +13,40 @@ from ._args import DEFAULT_MATERIAL, MAX_SEED, SEED
 
 def add_sample(sub: Any) -> None:
     p = sub.add_parser(
-        "sample", help="render a built-in material with the virtual gonioreflectometer"
+        "sample",
+        help="render a built-in material with the virtual gonioreflectometer (or Mitsuba 3)",
+        description="--renderer mitsuba path-traces a built-in material or your own Mitsuba 3 "
+        "scene (--scene FILE.xml; conventions in docs/mitsuba.md), resumably (--resume).",
     )
     p.add_argument(
-        "--material", default=DEFAULT_MATERIAL, help="built-in material (see `materials`)"
+        "--material", help=f"built-in material (see `materials`; default {DEFAULT_MATERIAL})"
+    )
+    p.add_argument(
+        "--renderer",
+        choices=("builtin", "mitsuba"),
+        default="builtin",
+        help="builtin: the ray-marching gonioreflectometer (single scattering); mitsuba: path "
+        "tracing with interreflection (needs the mitsuba package)",
+    )
+    p.add_argument("--scene", help="with --renderer mitsuba: your Mitsuba 3 scene, FILE.xml")
+    p.add_argument("--spp", type=int, help="mitsuba: samples per texel (default 16)")
+    p.add_argument(
+        "--max-depth", type=int, help="mitsuba: longest path in segments, -1 unbounded (default 6)"
+    )
+    p.add_argument(
+        "--integrator",
+        choices=("path", "volpath", "direct"),
+        help="mitsuba: path (default), volpath (media), direct (no interreflection)",
+    )
+    p.add_argument(
+        "--variant",
+        choices=("auto", "cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb"),
+        help="mitsuba: auto (default) takes CUDA on a GPU, else LLVM where found, else scalar",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="mitsuba: continue an interrupted run from the views it kept in OUTPUT.partial",
     )
     p.add_argument("--size", type=int, default=64, help="texels per side (default 64)")
     p.add_argument(
@@ -40,17 +70,24 @@ def add_sample(sub: Any) -> None:
 
 
 def _sample(a: argparse.Namespace) -> dict[str, Any]:
-    from .._atomic import STORE, check_name, check_output
     from ..btf import store_bytes
     from ..directions import direction_set
     from ..sample import sample_material
 
-    check_output(a.output, a.force, STORE)  # before the material is made
-    check_name(a.output, "store", "-o")
+    _check_store_output(a.output, a.force)  # before the material is made
     if a.supersample < 1 or a.supersample > 8:
         raise BtfquiltError(f"expected 1 to 8, got {a.supersample}", field="--supersample")
     views = direction_set(a.directions)
     lights = direction_set(a.light_directions) if a.light_directions else views
+    if a.renderer == "mitsuba":
+        return _sample_mitsuba(a, views, lights)
+    for option in ("scene", "spp", "max_depth", "integrator", "variant"):
+        if getattr(a, option) is not None:
+            flag = "--" + option.replace("_", "-")
+            raise BtfquiltError("only with --renderer mitsuba", field=flag)
+    if a.resume:
+        raise BtfquiltError("only with --renderer mitsuba", field="--resume")
+    a.material = a.material or DEFAULT_MATERIAL
     t = time.perf_counter()
     btf = sample_material(
         a.material,
@@ -71,6 +108,63 @@ def _sample(a: argparse.Namespace) -> dict[str, Any]:
         "lights": lights.name,
         "bytes": store_bytes(a.output),
         "seconds": round(time.perf_counter() - t, 3),
+    }
+
+
+def _sample_mitsuba(a: argparse.Namespace, views: Any, lights: Any) -> dict[str, Any]:
+    import sys
+
+    from .._atomic import check_outputs
+    from ..btf import store_bytes
+    from ..sample.mitsuba import (
+        DEFAULT_MAX_DEPTH,
+        DEFAULT_SPP,
+        RenderSettings,
+        partial_path,
+        render_mitsuba,
+    )
+
+    if a.scene is not None and a.material is not None:
+        raise BtfquiltError("give --material or --scene, not both", field="--scene")
+    if a.supersample != 2:
+        raise BtfquiltError("only with the builtin renderer (use --spp)", field="--supersample")
+    check_outputs([a.scene], {"-o": a.output})
+    settings = RenderSettings(
+        spp=DEFAULT_SPP if a.spp is None else a.spp,
+        max_depth=DEFAULT_MAX_DEPTH if a.max_depth is None else a.max_depth,
+        integrator=a.integrator or "path",
+        seed=a.seed,
+    )
+    try:
+        summary = render_mitsuba(
+            a.output,
+            views,
+            lights,
+            material=None if a.scene else (a.material or DEFAULT_MATERIAL),
+            scene_file=a.scene,
+            size=a.size,
+            material_seed=a.seed,
+            settings=settings,
+            variant=a.variant or "auto",
+            dtype=a.dtype,
+            force=a.force,
+            resume=a.resume,
+        )
+    except KeyboardInterrupt:
+        kept = partial_path(a.output)
+        if kept.is_dir():
+            print(
+                f"btfquilt sample: finished views are kept in {kept}; the same command with "
+                "--resume continues",
+                file=sys.stderr,
+            )
+        raise
+    return {
+        **summary,
+        "shape": [len(views), len(lights), a.size, a.size, 3],
+        "views": views.name,
+        "lights": lights.name,
+        "bytes": store_bytes(a.output),
     }
 
 
@@ -147,13 +241,14 @@ def add_import(sub: Any) -> None:
 
 
 def _import(a: argparse.Namespace) -> dict[str, Any]:
-    from .._atomic import STORE, check_name, check_output, check_outputs
+    from .._atomic import check_outputs
+    from .._remote import is_url
     from ..btf import store_bytes
     from ..io import import_btf
 
-    check_outputs([a.path], {"-o": a.output})
-    check_output(a.output, a.force, STORE)
-    check_name(a.output, "store", "-o")
+    if not is_url(a.output):
+        check_outputs([a.path], {"-o": a.output})
+    _check_store_output(a.output, a.force)
     t = time.perf_counter()
     btf = import_btf(
         a.path,
@@ -190,3 +285,15 @@ def _materials(a: argparse.Namespace) -> dict[str, Any]:
     from ..sample.materials import MATERIALS
 
     return {m.name: m.description for m in MATERIALS.values()}
+
+
+def _check_store_output(output: str, force: bool) -> None:
+    """A store's output, a path or a URL (s3://BUCKET/NAME.btf.zarr): refused if it exists
+    without ``force``, or if its name does not end in .btf.zarr."""
+    from pathlib import Path
+
+    from .._atomic import STORE, check_name
+    from .._remote import StoreURL, check_store_output
+
+    where = check_store_output(output, force, STORE)
+    check_name(Path(where.name) if isinstance(where, StoreURL) else where, "store", "-o")

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._progress import progress_bar
+from .._remote import StoreURL
 from ..btf import BTF, BTFWriter
 from ..directions import DirectionSet
 from . import _kernels
@@ -153,8 +154,9 @@ class Gonioreflectometer:
         dtype: str = "float16",
         force: bool = False,
         progress: bool | None = None,
-    ) -> Path:
-        """Render straight into a ``.btf.zarr`` store, one view at a time (memory: one view)."""
+    ) -> Path | StoreURL:
+        """Render straight into a ``.btf.zarr`` store (a path or a URL), one view at a time
+        (memory: one view)."""
         with BTFWriter(
             path,
             views,
