@@ -56,13 +56,15 @@ def _scene_parts(path: Path, fmt: str) -> list[tuple[object, NDArray[np.float64]
     """The triangle meshes of a file with their world transforms."""
     import trimesh
 
+    what = kind_of(path)
+    if what is not None and " mesh " not in what:  # some parsers read anything as empty
+        raise BtfquiltError(f"cannot read as {fmt.upper()}: {what}, not {fmt.upper()}", path=path)
     try:
         scene = trimesh.load_scene(str(path), file_type=fmt, process=False)
     except BtfquiltError:
         raise
     except Exception as e:  # a parser of untrusted input: any failure is a bad file
-        what = kind_of(path)
-        if what is None or " mesh " in what:
+        if what is None:
             why = f"damaged, or not {fmt.upper()}"
         else:
             why = f"{what}, not {fmt.upper()}"
