@@ -117,7 +117,7 @@ def test_local_cluster_with_less_memory_than_the_input(big_store) -> None:
     with (
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, memory_limit=limit, processes=True,
-            dashboard_address=None, silence_logs=logging.ERROR,
+            dashboard_address=":0", silence_logs=logging.ERROR,  # any free port: 8787 may be taken
         ) as cluster,
         distributed.Client(cluster) as client,
     ):  # fmt: skip
