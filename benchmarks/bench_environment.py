@@ -81,7 +81,7 @@ def table_errors(mat: RenderMaterial, env: Any) -> dict[str, Any]:
     exact = hemisphere_coefficients(env, model.basis, a)[:, :-1]
     k, layers = model.basis.count, mat.defines["VIEW_LAYERS"]
     out: dict[str, Any] = {}
-    for grid in ((8, 16, 8), (12, 24, 12), (16, 32, 16), (24, 48, 24)):
+    for grid in ((8, 16, 8), (16, 32, 16), (24, 64, 24)):  # phi samples divide the 128 columns
         table = EnvironmentTable.build(env, mat, grid=grid)
         got = _env_lookup(table, np.broadcast_to(np.arange(layers), (200, layers)), a)
         got = got.reshape(200, -1)[:, : 3 * k].reshape(200, k, 3)

@@ -8,7 +8,10 @@ Targets on the 2-core build machine (no GPU: Chromium's WebGL2 on ANGLE over Mes
   for the same frame;
 - ``btfquilt view``'s time from start to its printed URL, the dense sample given: at most 2 s
   (median of 3 fresh processes);
-- ``export --single-file``'s page against the bundle's bytes on disk: at most 1.5 times.
+- ``export --single-file``'s page against the bundle's bytes on disk: at most 1.5 times;
+- environment lighting: the frame time at 512x512 lit by the studio and one point light against
+  one point light alone (the torus knot filling the frame), at most 1.5 times, and the time the
+  page takes to build an environment's table (``environment.js``).
 
 The material is sampled, compressed and synthesized once, in a temporary folder; the viewer's
 own server serves it; Chromium is Debian's (``--chromium``). Prints a table, then one JSON line.
@@ -46,6 +49,7 @@ from btfquilt.viewer.server import ViewerServer
 from btfquilt.viewer.site import load_inputs, write_package_of
 
 SIZE = (1280, 720)
+ENV_SIZE = (512, 512)
 FLAGS = ["--no-sandbox", "--disable-quic", "--no-first-run", "--disable-background-networking",
          "--disable-component-update", "--disable-sync"]  # fmt: skip
 GL = {
@@ -120,6 +124,49 @@ def share(tmp: Path, bundle: Path, qmap: Path, dense: Path) -> dict[str, Any]:
     print(f"export --single-file: {out['single_file_bytes'] / 2**10:.1f} KiB for a bundle of "
           f"{out['bundle_bytes'] / 2**10:.1f} KiB: {out['single_file_per_bundle_byte']:.2f} "
           "times (target <= 1.5)")  # fmt: skip
+    return out
+
+
+def environment_frames(browser: Any, url: str, frames: int) -> dict[str, Any]:
+    """Frame times at :data:`ENV_SIZE` with the studio and one point light and with the light
+    alone (medians), and the page's table build (median of 3 fresh builds), printed."""
+    page = browser.new_context(
+        viewport={"width": ENV_SIZE[0], "height": ENV_SIZE[1]}, device_scale_factor=1
+    ).new_page()
+    page.goto(url)
+    while not page.evaluate("window.btfquilt !== undefined"):
+        time.sleep(0.01)
+    page.evaluate("window.btfquilt.ready")
+    cam = Camera.orbit(30, 25, 3.2)
+    light = {"position": list(LIGHT.position), "intensity": LIGHT.intensity}
+    base = {"mesh": "torus-knot", "panel": False, "filter": "full", "uvScale": 2.0,
+            "camera": {"eye": list(cam.eye), "target": list(cam.target), "fov": cam.fov_y},
+            "lights": [light]}  # fmt: skip
+    ms = {}
+    for env in ("none", "studio"):
+        page.evaluate("s => window.btfquilt.setState(s)", {**base, "env": env})
+        page.evaluate("n => window.btfquilt.timeFrames(n)", 3)  # warm-up
+        ms[env] = statistics.median(
+            page.evaluate("n => window.btfquilt.timeFrames(n)", max(frames, 5))
+        )
+    builds = [
+        page.evaluate("n => window.btfquilt.environmentTable(n, true).ms", name)
+        for name in ("studio", "sky", "white")
+    ]
+    page.context.close()
+    out = {
+        "env_size": list(ENV_SIZE),
+        "env_frame_ms": round(ms["studio"], 2),
+        "point_light_frame_ms": round(ms["none"], 2),
+        "env_frame_ratio": round(ms["studio"] / ms["none"], 3),
+        "env_table_build_ms": round(statistics.median(builds), 1),
+    }
+    print(
+        f"environment at {ENV_SIZE[0]}x{ENV_SIZE[1]} (torus knot): studio + 1 light "
+        f"{out['env_frame_ms']:.1f} ms, 1 light {out['point_light_frame_ms']:.1f} ms: "
+        f"{out['env_frame_ratio']:.2f} times (target <= 1.5); the page builds a table in "
+        f"{out['env_table_build_ms']:.0f} ms (median of 3 maps)"
+    )
     return out
 
 
@@ -230,6 +277,7 @@ def main() -> None:
                                  "browser_fps": round(1000 / ms, 2),
                                  "desktop_ms": round(desk, 2), "moving_scale": auto,
                                  "moving_fps": round(1000 / moving, 2)})  # fmt: skip
+            result.update(environment_frames(browser, server.url, a.frames))
             browser.close()
         result["frames"] = rows
         print(f"frames at {SIZE[0]}x{SIZE[1]}, filter full (median of {a.frames}):")

@@ -16,6 +16,7 @@ from btfquilt.compress.basis import Basis
 from btfquilt.directions import hemisphere_to_square
 from btfquilt.render import reference
 from btfquilt.render.context import unbind_framebuffer
+from btfquilt.render.environment import env_defines
 from btfquilt.render.glsl import shader_names, shader_source
 
 PROBE = """
@@ -61,7 +62,7 @@ class Probe:
         self.ctx = ctx
         self.prog = ctx.program(
             vertex_shader=shader_source("", text=QUAD),
-            fragment_shader=shader_source("", defines, text=PROBE),
+            fragment_shader=shader_source("", {**defines, **env_defines(defines)}, text=PROBE),
         )
         quad = np.array([-1, -1, 1, -1, -1, 1, 1, 1], np.float32)
         self.vao = ctx.vertex_array(self.prog, [(ctx.buffer(quad.tobytes()), "2f", "a_pos")])

@@ -62,7 +62,8 @@ def test_export_html_leaves_the_dense_sample_out_and_says_how_to_serve_it(
     size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
     m = re.search(r"^size: ([0-9.]+) (KiB|MiB)$", text, re.M)
     assert m, text
-    assert float(m[1]) * 1024 ** ("KiB", "MiB").index(m[2]) * 1024 == pytest.approx(size, rel=0.01)
+    unit = 1024 ** ("KiB", "MiB").index(m[2]) * 1024
+    assert float(m[1]) * unit == pytest.approx(size, abs=0.05 * unit)  # one decimal shown
     assert f"python3 -m http.server -d {out} 8000" in text and "http://localhost:8000/" in text
 
 

@@ -23,6 +23,7 @@ from btfquilt.btf import BTF
 from btfquilt.cli import main
 from btfquilt.directions import ubo2003, uniform_hemisphere
 from btfquilt.errors import BtfquiltError
+from btfquilt.render.environment import env_defines
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin
 from btfquilt.viewer.server import ViewerServer
@@ -150,7 +151,8 @@ def test_an_error_page_says_what_is_wrong():
 def test_the_package_holds_what_the_renderer_uploads(material, package):
     doc = json.loads((package / "material.json").read_text())
     mat = RenderMaterial.build(material.model, material.qmap, components=REALTIME_COMPONENTS)
-    assert doc["format"] == "btfquilt-render-package" and doc["defines"] == mat.defines
+    assert doc["format"] == "btfquilt-render-package"
+    assert doc["defines"] == {**mat.defines, **env_defines(mat.defines)}
     for name, t in mat.textures.items():
         spec = doc["textures"][name]
         assert (spec["format"], spec["array"], spec["filter"], spec["wrap"]) == (
@@ -181,7 +183,8 @@ def test_the_package_holds_the_dense_sample_as_the_renderer_uploads_it(material,
     mat = RenderMaterial.dense(material.btf, material.qmap)
     dense = json.loads((package / "dense.json").read_text())
     assert doc["variants"]["dense"] == {"file": "dense.json", "info": dense["info"]}
-    assert dense["defines"] == mat.defines and dense["info"]["form"] == "dense"
+    assert dense["defines"] == {**mat.defines, **env_defines(mat.defines)}
+    assert dense["info"]["form"] == "dense"
     for name, t in mat.textures.items():
         spec = dense["textures"][name]
         assert (spec["format"], spec["shape"]) == (t.format, list(t.levels[0].shape))

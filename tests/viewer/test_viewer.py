@@ -18,6 +18,7 @@ from tolerances import GOLDEN_MEAN, GOLDEN_P99, assert_close
 from btfquilt.compress.config import compression_ratio, payload_bytes
 from btfquilt.errors import BtfquiltError
 from btfquilt.render.camera import Camera, PointLight
+from btfquilt.render.environment import env_defines
 from btfquilt.render.glsl import WEBGL2, shader_source
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin
@@ -69,10 +70,11 @@ def difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def reset(viewer, **s):
-    """A known state: the plane from above, one light, default settings, no panel, and no fill
-    light (the headless renderer has none)."""
+    """A known state: the plane from above, one light, default settings, no panel, no
+    environment and no fill light (the headless renderer has none)."""
     base = {
         "mesh": "plane",
+        "env": "none",
         "camera": js_camera(TOP),
         "lights": js_lights([LIGHT]),
         "exposure": 1.0,
@@ -110,12 +112,12 @@ def test_the_canvas_is_not_blank(viewer):
 def test_the_shader_sources_are_the_renderers(viewer, material):
     reset(viewer, dense=True)  # the dense form's program is built on first use
     src = viewer.page.evaluate("window.btfquilt.shaderSources()")
-    defines = RenderMaterial.build(
-        material.model, material.qmap, components=REALTIME_COMPONENTS
-    ).defines
+    mat = RenderMaterial.build(material.model, material.qmap, components=REALTIME_COMPONENTS)
+    defines = {**mat.defines, **env_defines(mat.defines)}  # as the renderer builds them
     assert src["vertex"] == shader_source("btf.vert", defines, WEBGL2)
     assert src["fragment"] == shader_source("btf.frag", defines, WEBGL2)
-    dense = RenderMaterial.dense(material.btf, material.qmap).defines
+    d = RenderMaterial.dense(material.btf, material.qmap)
+    dense = {**d.defines, **env_defines(d.defines)}
     assert src["dense"]["fragment"] == shader_source("btf.frag", dense, WEBGL2)
 
 

@@ -84,10 +84,12 @@ def headless(material, gl_ctx):
 
 
 def start(p, **s):
-    """A known state with the automatic exposure and the default fill; the camera reset."""
+    """A known state with the automatic exposure and the default fill, no environment; the
+    camera reset."""
     base = {
-        "mesh": "plane", "lights": [{"position": [0.9, 1.9, 0.9], "intensity": 10.0}],
-        "exposureAuto": True, "fill": 0.25, "tonemap": "aces", "filter": "full",
+        "mesh": "plane", "env": "none",
+        "lights": [{"position": [0.9, 1.9, 0.9], "intensity": 10.0}], "exposureAuto": True,
+        "fill": 0.25, "tonemap": "aces", "filter": "full",
         "overlay": "none", "uvScale": 1.0, "rawSample": False, "dense": False,
         "orbitLight": False, "continuous": False, "panel": False, "selectedLight": 0,
     }  # fmt: skip

@@ -8,6 +8,33 @@ from typing import Any
 from ._args import add_any_sample, bounded
 
 
+def _add_environment(p: argparse.ArgumentParser) -> None:
+    """The page's first environment (the panel changes it)."""
+    p.add_argument(
+        "--env",
+        metavar="NAME|FILE",
+        help="the environment the page lights by first: studio (default), sky, white, none, or "
+        "an equirectangular .hdr / .exr map (shipped with the page, offered beside the "
+        "built-ins)",
+    )
+    p.add_argument(
+        "--env-rotation", type=bounded(float, -1e6, 1e6), default=0.0, metavar="DEG",
+        help="turn the environment about +y, from +z towards +x (default 0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--env-intensity", type=bounded(float, 0, 1e12, above=True), default=1.0, metavar="X",
+        help="multiply the environment's radiance (default 1)",
+    )  # fmt: skip
+    p.add_argument(
+        "--background", action="store_true", help="show the environment behind the object"
+    )
+
+
+def _env_options(a: argparse.Namespace) -> dict[str, Any]:
+    return {"env": a.env, "env_rotation": a.env_rotation, "env_intensity": a.env_intensity,
+            "background": a.background}  # fmt: skip
+
+
 def _add_dense(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--dense",
@@ -29,6 +56,7 @@ def add_view(sub: Any) -> None:
         help="port on 127.0.0.1 (default: a free one)",
     )  # fmt: skip
     p.add_argument("--no-browser", action="store_true", help="print the URL, open no browser")
+    _add_environment(p)
     _add_dense(p)
     add_any_sample(p)
     p.set_defaults(run=_view)
@@ -45,6 +73,7 @@ def _view(a: argparse.Namespace) -> dict[str, Any]:
         open_browser=not a.no_browser,
         dense=a.dense,
         any_sample=a.any_sample,
+        env_options=_env_options(a),
     )
 
 
@@ -73,6 +102,7 @@ def add_export(sub: Any) -> None:
         help="with --html: include the dense sample for the compressed/dense toggle (a large "
         "file): STORE, NAME.btf.zarr, or without it the bundle's recorded input",
     )
+    _add_environment(p)
     add_any_sample(p)
     p.add_argument("--force", action="store_true", help="overwrite an existing output")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -84,5 +114,5 @@ def _export(a: argparse.Namespace) -> dict[str, Any]:
 
     return run_export(
         a.bundle, html=a.html, single_file=a.single_file, qmap=a.qmap, mesh=a.mesh,
-        force=a.force, dense=a.dense, any_sample=a.any_sample,
+        force=a.force, dense=a.dense, any_sample=a.any_sample, env_options=_env_options(a),
     )  # fmt: skip

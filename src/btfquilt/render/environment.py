@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -492,7 +493,7 @@ class EnvironmentTable:
         q = np.rint((tiles - lo[group, None, None, None]) * (255.0 / safe[group, None, None, None]))
         q = q.clip(0, 255).astype(np.uint8)
         values = lo[group, None, None, None] + span[group, None, None, None] * (q / 255.0)
-        defines = env_defines(mat, grid)
+        defines = env_defines(mat.defines, grid)
         assert defines["ENV_TILES"] == len(tiles) and defines["ENV_GROUPS"] == n_groups
         texture = _atlas(q, defines["ENV_TILES_X"])
         uniforms = {
@@ -510,7 +511,7 @@ class EnvironmentTable:
         return cls(env, intensity, texture, uniforms, defines, values.astype(np.float32), info)
 
 
-def _pca_light_functions(mat: RenderMaterial, texels: int = 256, grid: int = 16) -> F64:
+def _pca_light_functions(mat: RenderMaterial, texels: int = 128, grid: int = 12) -> F64:
     """G_v[m, k, c] (V, 4G, K, 3) of the texel-PCA form: what the texel's data (the components
     as the material keeps them, the mean's constant in slot M, zero padding) map to, the light
     coefficients of its BTF in linear radiance.
@@ -535,15 +536,15 @@ def _pca_light_functions(mat: RenderMaterial, texels: int = 256, grid: int = 16)
 
     c = (np.arange(grid) + 0.5) / grid
     sq = np.stack(np.meshgrid(c, c), axis=-1).reshape(-1, 2)
-    y = model.basis(square_to_hemisphere(sq))  # (Q, K)
+    y = model.basis(square_to_hemisphere(sq)).astype(np.float32)  # (Q, K)
     fit = np.linalg.pinv(y)  # (K, Q): least squares on the grid
-    data = mat.sample_data.astype(np.float64)
-    data = data[:: max(1, len(data) // texels)]  # (n, 4G)
+    data = mat.sample_data[:: max(1, len(mat.sample_data) // texels)]  # (n, 4G)
     pinv = np.linalg.pinv(data)  # (4G, n): the least-squares map, the same for every view
+    out32 = out.astype(np.float32)
     for v in range(len(out)):
-        d = (y @ out[v].transpose(1, 0, 2).reshape(k, -1)).reshape(len(y), -1, 3)  # (Q, 4G, 3)
+        d = (y @ out32[v].transpose(1, 0, 2).reshape(k, -1)).reshape(len(y), -1, 3)  # (Q, 4G, 3)
         s = (data @ d.transpose(1, 0, 2).reshape(data.shape[1], -1)).reshape(len(data), -1, 3)
-        lin = np.maximum(srgb_inverse_transfer(s.astype(np.float32)), 0.0)  # (n, Q, 3)
+        lin = np.maximum(srgb_inverse_transfer(s), 0.0)  # (n, Q, 3)
         target = (fit @ lin.transpose(1, 0, 2).reshape(len(y), -1)).reshape(k, len(data), 3)
         out[v] = (pinv @ target.transpose(1, 0, 2).reshape(len(data), -1)).reshape(-1, k, 3)
     return out
@@ -559,9 +560,12 @@ def _zero_code(values: F32) -> tuple[F64, F64]:
     return -zero * step, 255.0 * step
 
 
-def env_defines(mat: RenderMaterial, grid: tuple[int, int, int] = ENV_GRID) -> dict[str, int]:
-    """The ``ENV_`` defines of ``environment.glsl`` for ``mat``'s form (its layout of tiles)."""
-    d = mat.defines
+def env_defines(
+    defines: Mapping[str, int], grid: tuple[int, int, int] = ENV_GRID
+) -> dict[str, int]:
+    """The ``ENV_`` defines of ``environment.glsl`` for a material of ``defines`` (its form's
+    layout of tiles); every program of the shader library needs them."""
+    d = defines
     if d["DECODE_DENSE"]:
         groups = 1
     elif d["DECODE_PCA"]:

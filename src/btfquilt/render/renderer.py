@@ -98,7 +98,7 @@ class Renderer:
         self.ctx = ctx or create_context()
         self.material = material
         self.size = (w, h)
-        defines = {**material.defines, **env_defines(material)}
+        defines = {**material.defines, **env_defines(material.defines)}
         try:
             self.program = self.ctx.program(
                 vertex_shader=shader_source("btf.vert", defines),

@@ -10,6 +10,7 @@ import tempfile
 import threading
 import time
 import webbrowser
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -148,6 +149,7 @@ def run_view(
     out: TextIO | None = None,
     dense: str | None = None,
     any_sample: bool = False,
+    env_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Serve the material on 127.0.0.1 until Ctrl-C, SIGTERM or SIGHUP (each a
     KeyboardInterrupt within :func:`btfquilt._progress.ctrl_c_checked`), then remove the
@@ -168,7 +170,7 @@ def run_view(
     """
     out = out or sys.stdout
     remove_stale_views()
-    inputs = load_inputs(bundle, qmap, mesh, dense, any_sample=any_sample)
+    inputs = load_inputs(bundle, qmap, mesh, dense, any_sample=any_sample, **(env_options or {}))
     tmp = view_folder()
     try:
         package = _ViewPackage(tmp, inputs)
@@ -206,6 +208,7 @@ def run_export(
     force: bool = False,
     dense: str | bool = False,
     any_sample: bool = False,
+    env_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """:func:`.export.export_html` (``html``, a folder) or :func:`.export.export_single_file`
     (``single_file``, one HTML file)."""
@@ -218,9 +221,11 @@ def run_export(
                 field="--dense",
             )
         return export_single_file(
-            single_file, bundle, qmap=qmap, mesh=mesh, force=force, any_sample=any_sample
-        )
+            single_file, bundle, qmap=qmap, mesh=mesh, force=force, any_sample=any_sample,
+            env_options=env_options,
+        )  # fmt: skip
     assert html is not None
     return export_html(
-        html, bundle, qmap=qmap, mesh=mesh, force=force, dense=dense, any_sample=any_sample
-    )
+        html, bundle, qmap=qmap, mesh=mesh, force=force, dense=dense, any_sample=any_sample,
+        env_options=env_options,
+    )  # fmt: skip

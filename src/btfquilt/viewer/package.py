@@ -13,10 +13,19 @@ A folder (format ``btfquilt-render-package``, version :data:`PACKAGE_VERSION`, s
     meshes/NAME.json           a mesh: counts, the vertex layout, bounds, its two files
     meshes/NAME.vertices.bin   Mesh.interleaved(): float32, position | normal | tangent | uv
     meshes/NAME.indices.bin    uint32 triangle indices
+    env-NAME.bin               an environment map the page lights by: (64, 128, 3) float16 RGB,
+                               linear radiance (ENV_PIXELS), area-averaged
+    env-light-functions.bin    the texel-PCA form's G_v (float32): what the page's environment
+                               table contracts the environment's coefficients with
 
 A texture that several forms or variants share is written once. Only level 0 of a texture is
 written: the renderer uploads ``levels[0]`` and lets GL build the mip chain
 (``generateMipmap``) for ``trilinear`` ones, and so does the page.
+
+The environment table (``btfquilt.render.environment.EnvironmentTable``) is built on the page
+from what ``material.json``'s ``environment`` gives (so any map works in a static export): the
+grid, the basis, the maps and, for the texel-PCA form, ``G_v``, which the page cannot compute
+cheaply (a regression over the sample's texels for a bundle fitted in the sRGB domain).
 
 The dense form is a file of its own so that it can be written after the rest
 (:func:`write_dense`): ``material.json`` announces it (``variants.dense``: the file and what it
@@ -36,15 +45,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import BtfquiltError
+from ..render.environment import (
+    ENV_GRID,
+    ENV_PIXELS,
+    Environment,
+    _pca_light_functions,
+    env_defines,
+    grid_angles,
+)
 from ..render.glsl import WEBGL2, shader_names
 from ..render.material import MAX_LIGHTS, RenderMaterial, Texture
 from ..render.mesh import VERTEX_ATTRIBUTES, Mesh
 
 __all__ = [
     "DENSE_FILE",
+    "ENV_MAP_DTYPE",
     "PACKAGE_FORMAT",
     "PACKAGE_VERSION",
     "TEXTURE_FORMATS",
+    "env_map",
     "mesh_json",
     "texture_bytes",
     "write_dense",
@@ -53,7 +72,10 @@ __all__ = [
 ]
 
 PACKAGE_FORMAT = "btfquilt-render-package"
-PACKAGE_VERSION = 2
+PACKAGE_VERSION = 3
+#: The environment maps' files: half floats, as the page uploads them (clipped to the largest).
+ENV_MAP_DTYPE = "<f2"
+_ENV_MAX = 65000.0
 #: The dense form's description, beside material.json.
 DENSE_FILE = "dense.json"
 #: Per texture format: the little-endian dtype of its file and its channels.
@@ -193,6 +215,53 @@ class _Files:
         }
 
 
+def env_map(env: Environment) -> NDArray[np.float16]:
+    """The map the package holds for ``env``: its :data:`ENV_PIXELS` downsampling in half
+    floats (rows, cols, 3)."""
+    return np.minimum(env.downsampled(ENV_PIXELS), _ENV_MAX).astype(ENV_MAP_DTYPE)
+
+
+def _write_environment(
+    out: Path,
+    material: RenderMaterial,
+    maps: Mapping[str, Environment],
+    labels: Mapping[str, str],
+    initial: Mapping[str, Any],
+) -> dict[str, Any]:
+    """The environment's files and its entry of material.json (docs/viewer.md)."""
+    model = material.model
+    assert model is not None
+    entries = []
+    for i, (name, env) in enumerate(maps.items()):
+        file = f"env-{name}.bin" if _NAME.match(name) else f"env-file-{i}.bin"
+        a = env_map(env)
+        (out / file).write_bytes(a.tobytes())
+        entries.append({"name": name, "label": labels.get(name, name), "file": file,
+                        "shape": list(a.shape)})  # fmt: skip
+    functions = None
+    if material.pca:
+        g = _pca_light_functions(material).astype("<f4")
+        (out / "env-light-functions.bin").write_bytes(g.tobytes())
+        functions = {"file": "env-light-functions.bin", "shape": list(g.shape)}
+    d = material.defines
+    return {
+        "grid": list(ENV_GRID),
+        "theta": [float(x) for x in grid_angles(ENV_GRID)[0]],  # the table's normals
+        "pixels": list(ENV_PIXELS),
+        "basis": {
+            "order": model.basis.order,
+            "count": model.basis.count,
+            "hsh": model.basis.kind == "hsh",
+        },
+        "form": "texel-pca" if material.pca else "per-view",
+        "layers": d["TEXEL_LAYERS"] if material.pca else d["VIEW_LAYERS"],
+        "views": d["VIEW_COUNT"],
+        "light_functions": functions,
+        "maps": entries,
+        "initial": dict(initial),
+    }
+
+
 def _dumps(doc: Mapping[str, Any], out: Path, name: str) -> str:
     try:
         return json.dumps(doc, indent=1, allow_nan=False)
@@ -210,6 +279,9 @@ def write_package(
     dense_info: Mapping[str, Any] | None = None,
     initial_mesh: str | None = None,
     info: Mapping[str, Any] | None = None,
+    environments: Mapping[str, Environment] | None = None,
+    environment_labels: Mapping[str, str] | None = None,
+    initial_environment: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Write the render package of ``material`` into the (existing, empty) folder ``out``.
 
@@ -233,6 +305,14 @@ def write_package(
         The mesh shown first (default: the first).
     info : mapping, optional
         More entries for ``info`` (JSON-serializable): the manifest's metrics and so on.
+    environments : mapping, optional
+        Name to environment: the maps the page offers to light by (in this order; none: the
+        page has no environment lighting).
+    environment_labels : mapping, optional
+        Name to what the page's picker shows (default the name).
+    initial_environment : mapping, optional
+        The page's first environment state: ``env`` (a name or ``"none"``), ``rotation``
+        (degrees), ``intensity``, ``background`` (default the first map, 0, 1, false).
 
     Returns
     -------
@@ -279,14 +359,26 @@ def write_package(
             "files": shader_names(),  # fetched at once; includes resolved on the page
         },
         "max_lights": MAX_LIGHTS,
-        "defines": dict(material.defines),
+        "defines": {**material.defines, **env_defines(material.defines)},
         "uniforms": {k: _uniform(v) for k, v in material.uniforms.items()},
         "textures": textures,
         "variants": variants,
+        "environment": None,
         "meshes": mesh_list,
         "initial_mesh": initial,
         "info": {**material.info, **(info or {})},
     }
+    if environments:
+        first = next(iter(environments))
+        initial_env = {"env": first, "rotation": 0.0, "intensity": 1.0, "background": False,
+                       **(initial_environment or {})}  # fmt: skip
+        if initial_env["env"] not in (*environments, "none"):
+            raise BtfquiltError(
+                f"{initial_env['env']!r} is not one of {list(environments)}", field="--env"
+            )
+        doc["environment"] = _write_environment(
+            out, material, environments, environment_labels or {}, initial_env
+        )
     (out / "material.json").write_text(_dumps(doc, out, "material.json"))
     if dense is not None:
         write_dense(out, dense)
@@ -311,7 +403,7 @@ def write_dense(out: str | Path, dense: RenderMaterial) -> dict[str, Any]:
         raise BtfquiltError("expected the dense form on the same Quilting Map", field="dense")
     files = _Files.of_package(out, doc)
     variant: dict[str, Any] = {
-        "defines": dict(dense.defines),
+        "defines": {**dense.defines, **env_defines(dense.defines)},
         "uniforms": {k: _uniform(v) for k, v in dense.uniforms.items()},
         "textures": {name: files.spec(name, t, "dense-") for name, t in dense.textures.items()},
         "info": dense.info,

@@ -8,6 +8,10 @@ package without the dense sample, one mesh) in one deflated archive, base64 in a
 ``fetch`` of a relative URL from it and loads the modules from ``blob:`` URLs, their relative
 imports rewritten. The modules run unchanged.
 
+The environment maps are in the archive; the texel-PCA form's light functions for the
+environment table (``env-light-functions.bin``) are not derived yet, so that form's page has no
+environment lighting (``export --html`` has it).
+
 The render package's largest textures are derived data: the light table of the texel-PCA form
 (the components times the light basis on a grid) and the mip level of the map (box-filtered
 texels through the Quilting Map). The archive holds what they are made of instead (the
@@ -175,9 +179,13 @@ def single_file_page(inputs: Inputs) -> tuple[bytes, dict[str, Any]]:
     derive: dict[str, bytes] = {}
     with tempfile.TemporaryDirectory(prefix="btfquilt-single-file-") as tmp:
         package = Path(tmp)
+        # The texel-PCA form's light functions (G_v) would outweigh the bundle here: until the
+        # page derives them, such a page has no environment lighting.
+        maps, labels = inputs.environments() if not mat.pca else ({}, {})
         doc = write_package(
-            package, mat, meshes, raw=raw, initial_mesh=inputs.initial_mesh, info=inputs.info
-        )
+            package, mat, meshes, raw=raw, initial_mesh=inputs.initial_mesh, info=inputs.info,
+            environments=maps, environment_labels=labels, initial_environment=inputs.environment,
+        )  # fmt: skip
         main = doc["textures"]
         if mat.pca:
             recipes[f"package/{main['u_light_table']['file']}"] = _light_table_recipe(mat, derive)

@@ -11,6 +11,7 @@ work in either::
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from dataclasses import dataclass, field
@@ -24,6 +25,12 @@ from ..compress.model import CompressedBTF
 from ..errors import BtfquiltError
 from ..quilting_map import QuiltingMap
 from ..render import glsl
+from ..render.environment import (
+    BUILTIN_ENVIRONMENTS,
+    Environment,
+    builtin_environment,
+    load_environment,
+)
 from ..render.material import REALTIME_COMPONENTS, VIEW_FACES_RES, RenderMaterial, dense_layout
 from ..render.mesh import BUILTIN_MESHES, Mesh, builtin, get_mesh
 from ..render.scene import check_map_sample, open_dense, recorded_dense, warn_identity_map
@@ -44,6 +51,8 @@ STATIC = Path(__file__).parent / "static"
 SHADERS = Path(glsl.__file__).parent / "shaders"
 #: The page's mesh files: the built-ins, then the user's mesh under this name.
 CUSTOM_MESH = "custom"
+#: The page's first environment state without --env: the studio, as it is.
+DEFAULT_ENVIRONMENT = {"env": "studio", "rotation": 0.0, "intensity": 1.0, "background": False}
 _MODEL_KEYS = ("basis", "light_order", "transfer", "view_stage", "texel_stage", "quantization")
 
 
@@ -58,6 +67,18 @@ class Inputs:
     initial_mesh: str
     info: dict[str, Any] = field(default_factory=dict)
     dense: BTF | None = None  # the dense sample, where available
+    env_file: Environment | None = None  # --env FILE, offered after the built-ins
+    environment: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_ENVIRONMENT))
+
+    def environments(self) -> tuple[dict[str, Environment], dict[str, str]]:
+        """The maps the page offers (the built-ins, made here, then the file) and their
+        labels."""
+        maps = {name: builtin_environment(name) for name in BUILTIN_ENVIRONMENTS}
+        labels = {}
+        if self.env_file is not None:
+            maps[self.env_file.name] = self.env_file
+            labels[self.env_file.name] = f"{self.env_file.name} (file)"
+        return maps, labels
 
 
 def _metrics(extra: dict[str, Any]) -> dict[str, Any]:
@@ -77,13 +98,21 @@ def load_inputs(
     dense: str | os.PathLike[str] | bool | None = None,
     *,
     any_sample: bool = False,
+    env: str | os.PathLike[str] | None = None,
+    env_rotation: float = 0.0,
+    env_intensity: float = 1.0,
+    background: bool = False,
 ) -> Inputs:
     """Open the bundle, the Quilting Map, the meshes and the dense sample, validating them.
 
     The Quilting Map: ``qmap`` when given (made from this bundle's material, its
     ``sample_hash`` checked, unless ``any_sample``), else the bundle's own, else the identity
     map (the raw sample, with a warning). ``mesh``: a built-in name or a mesh file, shown
-    first (default 'plane'); the built-ins are always offered. The dense sample (for the page's
+    first (default 'plane'); the built-ins are always offered. ``env``: the environment the
+    page lights by first, a built-in name, ``"none"`` or an .hdr / .exr map (read here, offered
+    after the built-ins; default the studio), with ``env_rotation`` (degrees),
+    ``env_intensity`` and ``background`` (the map behind the object). The dense sample (for the
+    page's
     toggle): ``dense`` when it names a store; None: the store the bundle records as its input
     (``provenance.input``) where it exists, matches and fits, else none; True: that store, an
     error where there is none; False: none.
@@ -125,6 +154,7 @@ def load_inputs(
         meshes[CUSTOM_MESH] = get_mesh(spec)
         initial = CUSTOM_MESH
     sample, dense_info = _dense(model, dense, path)
+    env_file, environment = _environment(env, env_rotation, env_intensity, background)
     metrics = _metrics(opened.extra)
     h, w = model.size
     shape = (len(model.views), len(model.lights), h, w, 3)
@@ -153,7 +183,33 @@ def load_inputs(
         },
         "dense": dense_info,
     }
-    return Inputs(model, qm, source, meshes, initial, info, sample)
+    return Inputs(model, qm, source, meshes, initial, info, sample, env_file, environment)
+
+
+def _environment(
+    env: str | os.PathLike[str] | None, rotation: float, intensity: float, background: bool
+) -> tuple[Environment | None, dict[str, Any]]:
+    """The map file of ``env`` (None for a built-in or none) and the page's first
+    environment state."""
+    if not (math.isfinite(rotation) and abs(rotation) <= 1e6):
+        raise BtfquiltError(f"expected degrees, got {rotation!r}", field="--env-rotation")
+    if not (math.isfinite(intensity) and 0 < intensity <= 1e12):
+        raise BtfquiltError(f"expected > 0 and <= 1e12, got {intensity!r}", field="--env-intensity")
+    name = "studio" if env is None else str(env)
+    env_file = None
+    if name == "none":
+        if background:
+            raise BtfquiltError(
+                "has no effect without an environment (--env)", field="--background"
+            )
+    elif name not in BUILTIN_ENVIRONMENTS:
+        if Path(name).suffix.lower() not in (".hdr", ".exr", ".pic") and not Path(name).exists():
+            builtin_environment(name)  # the unknown name's error, with the nearest one
+        env_file = load_environment(name)
+        name = env_file.name
+    state = {"env": name, "rotation": float(rotation), "intensity": float(intensity),
+             "background": bool(background)}  # fmt: skip
+    return env_file, state
 
 
 def _dense(
@@ -217,6 +273,7 @@ def write_package_of(out: Path, inputs: Inputs, *, defer_dense: bool = False) ->
         dense_info = {"gpu_bytes_total": dense_upload_bytes(inputs.dense, mat)}
     elif inputs.dense is not None:
         dense = RenderMaterial.dense(inputs.dense, inputs.qmap)
+    maps, labels = inputs.environments()
     return write_package(
         out,
         mat,
@@ -226,6 +283,9 @@ def write_package_of(out: Path, inputs: Inputs, *, defer_dense: bool = False) ->
         dense_info=dense_info,
         initial_mesh=inputs.initial_mesh,
         info=inputs.info,
+        environments=maps,
+        environment_labels=labels,
+        initial_environment=inputs.environment,
     )
 
 

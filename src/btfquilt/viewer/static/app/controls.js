@@ -158,6 +158,7 @@ export const SHORTCUTS = [
   ["1 2 3 4", "select a light", ["1", "2", "3", "4"], (c, e) => c.selectLight(Number(e.key) - 1)],
   ["e", "exposure: automatic on, off", ["e"], (c) => c.viewer.update({ exposureAuto: !c.viewer.state.exposureAuto })],
   ["[ ]", "exposure down, up a third of a stop", ["[", "]"], (c, e) => c.viewer.update({ exposure: c.viewer.state.exposure * 2 ** (e.key === "]" ? KEY_STOPS : -KEY_STOPS) })],
+  ["b", "the environment behind the object", ["b"], (c) => c.viewer.update({ background: !c.viewer.state.background })],
   ["s", "seam map", ["s"], toggle("overlay", "seams")],
   ["q", "Quilting Map (false colour)", ["q"], toggle("overlay", "quilting-map")],
   ["t", "raw sample tiled (no synthesis)", ["t"], (c) => c.toggleIf("raw-sample", "rawSample")],
@@ -166,6 +167,9 @@ export const SHORTCUTS = [
   ["o", "orbit light", ["o"], toggle("orbitLight", true)],
   ["p, h", "show or hide the panel", ["p", "h"], toggle("panel", true)],
 ];
+
+// Dropped files that are environment maps (the rest are meshes).
+const ENV_FILE = /\.(hdr|pic|exr)$/i;
 
 // Inputs that take keys themselves: a select's letters pick an option; a slider's arrows move it.
 const TAKES_LETTERS = "select, textarea, input[type=text], input[type=number], input[type=search]";
@@ -226,6 +230,16 @@ export class Controls {
     on("raw-sample", "change", (e) => v.update({ rawSample: e.target.checked }));
     on("dense-sample", "change", (e) => v.update({ dense: e.target.checked }));
     on("orbit-light", "change", (e) => v.update({ orbitLight: e.target.checked }));
+    on("env", "change", (e) => v.update({ env: e.target.value }));
+    on("env-rotation", "input", (e) => v.update({ envRotation: Number(e.target.value) }));
+    on("env-intensity", "input", (e) => v.update({ envIntensity: 2 ** Number(e.target.value) }));
+    on("env-background", "change", (e) => v.update({ background: e.target.checked }));
+    on("env-open", "click", () => $("env-file").click());
+    on("env-file", "change", (e) => {
+      const file = e.target.files[0];
+      e.target.value = "";
+      if (file) v.openEnvironmentFile(file);
+    });
     on("continuous", "change", (e) => v.update({ continuous: e.target.checked }));
     on("resolution", "change", (e) => v.update({ resolution: e.target.value }));
     on("light-add", "click", () => this.addLight());
@@ -290,7 +304,9 @@ export class Controls {
       e.preventDefault();
       body.classList.remove("dropping");
       const list = e.dataTransfer ? e.dataTransfer.files : null;
-      if (list && list.length) v.openMeshFile(list[0]);
+      if (!list || !list.length) return;
+      if (ENV_FILE.test(list[0].name)) v.openEnvironmentFile(list[0]);
+      else v.openMeshFile(list[0]);
     });
   }
 

@@ -144,3 +144,36 @@ export function createMesh(gl, program, spec, vertices, indices) {
   gl.bindVertexArray(null);
   return { vao, count: spec.index_count, bytes: vertices.byteLength + indices.byteLength };
 }
+
+// A 3D texture of RGBA8 texels (depth, height, width, 4), linear and clamped, as the renderer
+// uploads the environment's table (environment._atlas; a 1x1x1 one when there is none).
+export function uploadVolume(gl, data, width, height, depth) {
+  const tex = gl.createTexture();
+  gl.bindTexture(gl.TEXTURE_3D, tex);
+  gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+  gl.texImage3D(gl.TEXTURE_3D, 0, gl.RGBA8, width, height, depth, 0, gl.RGBA, gl.UNSIGNED_BYTE, data);
+  gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_MIN_FILTER, gl.LINEAR);
+  gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
+  for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T, gl.TEXTURE_WRAP_R]) gl.texParameteri(gl.TEXTURE_3D, p, gl.CLAMP_TO_EDGE);
+  return { texture: tex, target: gl.TEXTURE_3D, bytes: data.byteLength };
+}
+
+// The background's map (rows x cols RGB float32, linear radiance times the intensity) as the
+// renderer uploads it: half floats (clipped to the largest it keeps), alpha 1, linear, repeated
+// round the columns and clamped at the poles. Into `tex` where given.
+export function uploadBackground(gl, radiance, cols, rows, tex = null) {
+  const rgba = new Float32Array(rows * cols * 4);
+  for (let i = 0; i < rows * cols; ++i) {
+    for (let c = 0; c < 3; ++c) rgba[4 * i + c] = Math.min(radiance[3 * i + c], 65000);
+    rgba[4 * i + 3] = 1;
+  }
+  const t = tex || gl.createTexture();
+  gl.bindTexture(gl.TEXTURE_2D, t);
+  gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+  gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA16F, cols, rows, 0, gl.RGBA, gl.FLOAT, rgba); // GL rounds to half
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.LINEAR);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.REPEAT);
+  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+  return t;
+}

@@ -6,7 +6,7 @@
 // checks), controls.js (camera, lights, panel inputs), ui.js (panel, status, errors), viewer.js
 // (the viewer that ties them), and this file: start it and expose the test hook
 // window.btfquilt = {ready, setState(s), getState(), renderOnce(), readPixels(),
-// timeFrames(n), shaderSources(), gpuInfo(), stats, info}.
+// timeFrames(n), shaderSources(), gpuInfo(), environmentTable(name), stats, info}.
 import { $, showError } from "./ui.js";
 import { Viewer } from "./viewer.js";
 
@@ -44,4 +44,11 @@ window.btfquilt = {
   timeFrames: (n, scale = 1) => viewer.timeFrames(n, scale),
   shaderSources: () => ({ ...viewer.sources }),
   gpuInfo: () => viewer.renderer.gpuInfo(),
+  // The environment table of map `name` as the page built it: {atlas (base64), width, height,
+  // depth, offset, scale (flat, (groups + 1) x 4), tiles, ms}; `fresh`: built again (timed).
+  environmentTable: (name, fresh = false) => {
+    if (fresh && viewer.envs.has(name)) viewer.envs.get(name).table = null;
+    const t = viewer.environmentTable(name);
+    return { atlas: toBase64(t.atlas), width: t.width, height: t.height, depth: t.depth, offset: Array.from(t.offset), scale: Array.from(t.scale), tiles: t.tiles, ms: t.ms };
+  },
 };

@@ -1,12 +1,13 @@
 // The render package (docs/viewer.md) and the shader files, fetched over the page's relative
 // URLs: material.json checked before use, every failure an Error naming the file.
 import { check } from "./check.js";
+import { halfsToFloats } from "./environment.js";
 import { loadLibrary } from "./glsl.js";
 
 const PACKAGE = "package/";
 const SHADERS = "shaders/";
 const PACKAGE_FORMAT = "btfquilt-render-package";
-const PACKAGE_VERSION = 2;
+const PACKAGE_VERSION = 3;
 
 async function fetchOk(url) {
   const r = await fetch(url);
@@ -68,4 +69,28 @@ export async function fetchMesh(mat, name) {
   const dir = PACKAGE + entry.file.slice(0, entry.file.lastIndexOf("/") + 1);
   const [v, i] = await Promise.all([fetchBuffer(dir + spec.vertices), fetchBuffer(dir + spec.indices)]);
   return { spec, v, i };
+}
+
+// The environment of material.json (null: none): its maps, [{name, label, rows, cols,
+// radiance (Float32Array, from the half floats)}], and the texel-PCA form's light functions
+// (Float32Array, or null).
+export async function fetchEnvironment(mat) {
+  const env = mat.environment;
+  if (!env) return null;
+  const maps = await Promise.all(
+    env.maps.map(async (m) => {
+      const [rows, cols, channels] = m.shape;
+      const buffer = await fetchBuffer(PACKAGE + m.file);
+      check(channels === 3 && buffer.byteLength === rows * cols * 3 * 2, `${m.file}: expected ${rows}x${cols} RGB half floats`);
+      return { name: m.name, label: m.label, rows, cols, radiance: halfsToFloats(new Uint16Array(buffer)) };
+    }),
+  );
+  let functions = null;
+  if (env.light_functions) {
+    const f = env.light_functions;
+    const buffer = await fetchBuffer(PACKAGE + f.file);
+    check(buffer.byteLength === f.shape.reduce((a, b) => a * b, 4), `${f.file}: expected float32 of shape ${f.shape.join("x")}`);
+    functions = new Float32Array(buffer);
+  }
+  return { spec: env, maps, functions };
 }

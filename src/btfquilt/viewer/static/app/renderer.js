@@ -1,16 +1,18 @@
 // Drawing in WebGL2: the context, the material's forms (a program with its textures) and
-// meshes, and one frame as btfquilt.render.renderer.Renderer draws it for the same camera,
-// lights and settings.
+// meshes, the environment (its table, its background), and one frame as
+// btfquilt.render.renderer.Renderer draws it for the same camera, lights, environment and
+// settings.
 import * as M from "./math.js";
 import { check } from "./check.js";
+import { environmentFrame } from "./environment.js";
 import { shaderSource } from "./glsl.js";
-import { activeUniforms, createMesh, finishProgram, setUniform, startProgram, uploadTexture } from "./gl.js";
+import { activeUniforms, createMesh, finishProgram, setUniform, startProgram, uploadBackground, uploadTexture, uploadVolume } from "./gl.js";
 
 // The settings' names and their values in the shaders' uniforms.
 export const FILTERS = { nearest: 0, bilinear: 1, full: 2 };
 export const TONEMAPS = { clip: 0, reinhard: 1, aces: 2 };
 export const OVERLAYS = { none: 0, "quilting-map": 1, seams: 2 };
-export const OUTPUTS = { display: 0, linear: 1, st: 2, view: 3, light: 4 };
+export const OUTPUTS = { display: 0, linear: 1, st: 2, view: 3, light: 4, env: 5 };
 const BACKGROUND = [0.06, 0.06, 0.07]; // the renderer's default
 // Automatic resolution: while the view moves, frames are drawn at the largest of these scales
 // (of the canvas's pixels per side) that keeps a frame near FRAME_TARGET_MS.
@@ -50,6 +52,42 @@ export class Renderer {
     this.autoScale = 1;
     this.drawnScale = 1;
     this.shiftX = 0; // the view's centre moved by this in normalized device x (the panel's room)
+    this.env = null; // the environment lighting: {texture, offset, scale}; null: none
+    this.envNone = uploadVolume(gl, new Uint8Array(4), 1, 1, 1); // bound to u_env when there is none
+    this.backgroundMap = null; // the background's texture
+  }
+
+  // The environment's table (environment.js's buildTable) on the GPU; null: none.
+  setEnvironment(table) {
+    const gl = this.gl;
+    if (this.env) {
+      gl.deleteTexture(this.env.texture);
+      this.gpuBytes -= this.env.bytes;
+    }
+    this.env = null;
+    if (!table) return;
+    const t = uploadVolume(gl, table.atlas, table.width, table.height, table.depth);
+    this.env = { texture: t.texture, bytes: t.bytes, offset: table.offset, scale: table.scale };
+    this.gpuBytes += t.bytes;
+  }
+
+  // The background's map: {cols, rows, radiance} times `intensity`.
+  setBackground(map, intensity) {
+    const scaled = new Float32Array(map.radiance.length);
+    for (let i = 0; i < scaled.length; ++i) scaled[i] = map.radiance[i] * intensity;
+    this.backgroundMap = uploadBackground(this.gl, scaled, map.cols, map.rows, this.backgroundMap);
+  }
+
+  // The background's program (background.vert, .frag: no defines), compiled on first use.
+  backgroundProgram() {
+    if (!this.background) {
+      const g = this.glsl;
+      const vs = shaderSource("background.vert", {}, g.prelude, this.library);
+      const fs = shaderSource("background.frag", {}, g.prelude, this.library);
+      const program = finishProgram(this.gl, startProgram(this.gl, vs, fs));
+      this.background = { program, uniforms: activeUniforms(this.gl, program), vao: this.gl.createVertexArray() };
+    }
+    return this.background;
   }
 
   // The manifest's shader files, raw-sample variant and light count.
@@ -61,6 +99,7 @@ export class Renderer {
 
   // Compile and link a program of the material's shader files with `defines` (not waited for).
   startForm(library, defines) {
+    this.library = library;
     const g = this.glsl;
     const sources = {
       vertex: shaderSource(g.vertex, defines, g.prelude, library),
@@ -92,8 +131,10 @@ export class Renderer {
       form.textures.set(n, upload(t, buf));
     });
     for (const [n, t, buf] of rawTextures) form.rawTextures.set(n, upload(t, buf));
+    form.envUnit = textures.length; // the environment's table after the material's textures
     gl.useProgram(program);
     for (const [n, unit] of form.units) setUniform(gl, form.uniforms, n, unit);
+    setUniform(gl, form.uniforms, "u_env", form.envUnit);
     this.forms[name] = form;
     return form;
   }
@@ -147,12 +188,18 @@ export class Renderer {
     return M.multiply(p, M.lookAt(cam.eye, cam.target, cam.up));
   }
 
+  // Whether the environment lights the frame of state `s`: one is set and the compressed form
+  // is shown (the dense sample has no light coefficients: point lights and the fill only).
+  envLights(s) {
+    return Boolean(this.env) && s.env !== "none" && !s.dense;
+  }
+
   // One frame of state `s` at `scale` of the canvas's resolution.
   draw(s, scale = 1) {
     this.resize(scale);
     this.drawnScale = scale;
     this.gl.bindFramebuffer(this.gl.FRAMEBUFFER, null);
-    this.drawFrame(s, this.canvas.width, this.canvas.height, OUTPUTS[s.output], s.fill);
+    this.drawFrame(s, this.canvas.width, this.canvas.height, OUTPUTS[s.output], this.envLights(s) ? 0 : s.fill);
   }
 
   // What the automatic exposure and the empty-frame check need of the frame of state `s`:
@@ -203,6 +250,26 @@ export class Renderer {
     this.probeTarget = { fbo, color, depth, w, h };
   }
 
+  // The environment behind the object (background.frag), as Renderer._draw_background.
+  drawBackground(s, vp) {
+    const gl = this.gl;
+    const bg = this.backgroundProgram();
+    const u = (name, value) => setUniform(gl, bg.uniforms, name, value);
+    gl.useProgram(bg.program);
+    gl.activeTexture(gl.TEXTURE0);
+    gl.bindTexture(gl.TEXTURE_2D, this.backgroundMap);
+    u("u_env_map", 0);
+    u("u_inv_view_proj", M.invert(vp));
+    u("u_env_frame", environmentFrame(s.envRotation));
+    u("u_exposure", s.exposure);
+    u("u_tonemap", TONEMAPS[s.tonemap]);
+    gl.disable(gl.DEPTH_TEST);
+    gl.disable(gl.CULL_FACE);
+    gl.bindVertexArray(bg.vao);
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    gl.bindVertexArray(null);
+  }
+
   // State `s` drawn into the bound framebuffer, w x h pixels, with shader output `output` and
   // fill `fill`: a light below a point's horizon is replaced there by one from the camera's
   // direction giving `fill` times the irradiance it gives at the mesh's centre.
@@ -211,13 +278,17 @@ export class Renderer {
     const form = s.dense ? this.forms.dense : this.forms.main;
     const u = (name, value) => setUniform(gl, form.uniforms, name, value);
     const display = output === OUTPUTS.display;
+    const behind = display && s.background && this.env && s.env !== "none" && this.backgroundMap;
     gl.viewport(0, 0, w, h);
-    if (display) gl.clearColor(BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1);
+    if (behind) gl.clearColor(0, 0, 0, 1);
+    else if (display) gl.clearColor(BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], 1);
     else gl.clearColor(0, 0, 0, 0);
     gl.clearDepth(1);
+    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+    const vp = this.viewProjection(s.camera);
+    if (behind) this.drawBackground(s, vp);
     gl.enable(gl.DEPTH_TEST);
     gl.enable(gl.CULL_FACE); // as the headless renderer: back faces are never shaded
-    gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.useProgram(form.program);
     const raw = s.rawSample && this.rawVariant;
     const variant = raw && form.raw;
@@ -226,7 +297,7 @@ export class Renderer {
       u(name, v.data);
     }
     u("u_model", M.identity());
-    u("u_view_proj", this.viewProjection(s.camera));
+    u("u_view_proj", vp);
     u("u_normal_matrix", [1, 0, 0, 0, 1, 0, 0, 0, 1]);
     u("u_camera", s.camera.eye);
     const m = this.meshes.get(s.mesh);
@@ -253,11 +324,21 @@ export class Renderer {
     u("u_filter", FILTERS[s.filter]);
     u("u_overlay", OVERLAYS[s.overlay]);
     u("u_output", output);
+    const env = this.envLights(s) ? this.env : null;
+    u("u_env_on", env ? 1 : 0);
+    u("u_env_frame", environmentFrame(s.envRotation));
+    if (env) {
+      // The table is made at intensity 1: the environment's light is linear in its radiance.
+      u("u_env_offset", Array.from(env.offset, (x) => x * s.envIntensity));
+      u("u_env_scale", Array.from(env.scale, (x) => x * s.envIntensity));
+    }
     for (const [name, unit] of form.units) {
       const t = (variant && form.rawTextures.get(name)) || form.textures.get(name);
       gl.activeTexture(gl.TEXTURE0 + unit);
       gl.bindTexture(t.target, t.texture);
     }
+    gl.activeTexture(gl.TEXTURE0 + form.envUnit);
+    gl.bindTexture(gl.TEXTURE_3D, (env || this.envNone).texture);
     gl.bindVertexArray(m.vao);
     gl.drawElements(gl.TRIANGLES, m.count, gl.UNSIGNED_INT, 0);
     gl.bindVertexArray(null);

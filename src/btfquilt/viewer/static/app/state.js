@@ -6,7 +6,7 @@ import { check } from "./check.js";
 import { FILTERS, OUTPUTS, OVERLAYS, TONEMAPS } from "./renderer.js";
 
 export const RESOLUTIONS = { auto: 0, 1: 1, 0.5: 0.5, 0.25: 0.25 };
-const KEYS = ["mesh", "camera", "lights", "exposure", "exposureAuto", "fill", "tonemap", "filter", "overlay", "output", "uvScale", "rawSample", "dense", "orbitLight", "continuous", "resolution", "panel", "selectedLight"];
+const KEYS = ["mesh", "camera", "lights", "env", "envRotation", "envIntensity", "background", "exposure", "exposureAuto", "fill", "tonemap", "filter", "overlay", "output", "uvScale", "rawSample", "dense", "orbitLight", "continuous", "resolution", "panel", "selectedLight"];
 // The keys a shared view carries (output and continuous are for tests and timing).
 const URL_KEYS = KEYS.filter((k) => k !== "output" && k !== "continuous");
 const URL_PREFIX = "#view=";
@@ -19,14 +19,21 @@ function vec3(v, what) {
   return v.map(Number);
 }
 
-// No mesh and no camera yet: setting the first mesh frames it.
-export function defaultState() {
+const MAX_ENV_INTENSITY = 1e12;
+
+// No mesh and no camera yet: setting the first mesh frames it. `env`: the package's first
+// environment state (material.json's environment.initial; none without one).
+export function defaultState(env = null) {
   const plane = { radius: Math.SQRT2, center: [0, 0, 0] };
   const d = 1.6 * plane.radius;
   return {
     mesh: null,
     camera: null,
     lights: [{ position: M.orbitPosition(45, 55, d), intensity: 2 * d * d, color: [1, 1, 1] }],
+    env: env ? env.env : "none",
+    envRotation: env ? env.rotation : 0,
+    envIntensity: env ? env.intensity : 1,
+    background: env ? Boolean(env.background) : false,
     exposure: 1,
     exposureAuto: true,
     fill: DEFAULT_FILL,
@@ -50,6 +57,10 @@ export function copyState(s) {
     mesh: s.mesh,
     camera: { eye: [...s.camera.eye], target: [...s.camera.target], up: [...s.camera.up], fov: s.camera.fov, near: s.camera.near, far: s.camera.far },
     lights: s.lights.map((l) => ({ position: [...l.position], intensity: l.intensity, color: [...l.color] })),
+    env: s.env,
+    envRotation: s.envRotation,
+    envIntensity: s.envIntensity,
+    background: s.background,
     exposure: s.exposure,
     exposureAuto: s.exposureAuto,
     fill: s.fill,
@@ -72,7 +83,8 @@ export function checkKeys(n) {
   for (const k of Object.keys(n)) check(KEYS.includes(k), `setState: unknown key ${k}; expected ${KEYS.join(", ")}`);
 }
 
-// Apply update `n` to state `s` key by key (mesh and dense excepted), each value checked first.
+// Apply update `n` to state `s` key by key (mesh and dense excepted; env only checked to be a
+// name: whether the page has it is the viewer's), each value checked first.
 export function applyUpdate(s, n, maxLights) {
   const pick = (k, table) => {
     if (n[k] === undefined) return;
@@ -106,6 +118,19 @@ export function applyUpdate(s, n, maxLights) {
     });
     s.selectedLight = Math.min(s.selectedLight, s.lights.length - 1);
   }
+  if (n.env !== undefined) {
+    check(typeof n.env === "string" && n.env.length > 0, "env: expected an environment's name or none");
+    s.env = n.env;
+  }
+  if (n.envRotation !== undefined) {
+    check(Number.isFinite(n.envRotation) && Math.abs(n.envRotation) <= 1e6, "envRotation: expected degrees");
+    s.envRotation = n.envRotation;
+  }
+  if (n.envIntensity !== undefined) {
+    check(Number.isFinite(n.envIntensity) && n.envIntensity > 0 && n.envIntensity <= MAX_ENV_INTENSITY, `envIntensity: expected > 0 and <= ${MAX_ENV_INTENSITY}`);
+    s.envIntensity = n.envIntensity;
+  }
+  if (n.background !== undefined) s.background = Boolean(n.background);
   if (n.exposure !== undefined) {
     check(Number.isFinite(n.exposure) && n.exposure >= 0, "exposure: expected a number >= 0");
     s.exposure = n.exposure;

@@ -74,6 +74,32 @@ export function panelInset(canvas) {
   return r.width > 0 ? M.clamp(canvas.clientWidth - r.left, 0, canvas.clientWidth - 1) : 0;
 }
 
+// One more entry in the environment list (the package's maps, then files opened in the page).
+export function addEnvOption(name, label) {
+  const o = document.createElement("option");
+  o.value = name;
+  o.textContent = label;
+  $("env").appendChild(o);
+}
+
+// The environment's fields from state `s` (`available`: the package has environment lighting),
+// and the note that the dense sample is not lit by it.
+export function syncEnvironment(s, available) {
+  $("env").value = s.env;
+  $("env").disabled = !available;
+  $("env-open").disabled = !available;
+  const off = s.env === "none";
+  for (const id of ["env-rotation", "env-intensity", "env-background"]) $(id).disabled = off;
+  $("env-rotation").value = ((((s.envRotation + 180) % 360) + 360) % 360) - 180;
+  $("env-rotation-value").textContent = `${Number(s.envRotation.toFixed(1))}°`;
+  $("env-intensity").value = Math.log2(s.envIntensity);
+  $("env-intensity-value").textContent = s.envIntensity < 100 ? s.envIntensity.toFixed(2) : s.envIntensity.toPrecision(3);
+  $("env-background").checked = s.background;
+  const note = $("env-note");
+  note.hidden = !(s.dense && !off);
+  note.textContent = "The dense sample is lit by the point lights and the fill only: the environment lights the compressed form, through its light coefficients.";
+}
+
 // One more entry in the mesh list: a mesh file opened in the page.
 export function addMeshOption(name, label) {
   const o = document.createElement("option");

@@ -2,16 +2,19 @@
 // Two forms of the material can be shown, each a program with its textures: the compressed
 // one and, where the package holds it, the dense sample (loaded on first use). Before a frame
 // that changed, a small linear probe of it sets the automatic exposure and keeps the camera
-// from losing the object; the view's state is kept in the URL (state.js).
+// from losing the object; the view's state is kept in the URL (state.js). The environment's
+// table is built on the page from the package's maps or a dropped .hdr file (environment.js),
+// once per map.
 import { check } from "./check.js";
 import { Controls, SHORTCUTS, frameMesh, limitCamera, orbitLights, viewLimits } from "./controls.js";
+import { MAX_HDR_BYTES, backgroundPixels, buildTable, decodeHdr, downsample } from "./environment.js";
 import { MAX_FILE_BYTES, parseMeshFile } from "./meshfile.js";
-import { fetchDense, fetchMesh, fetchTextures, loadManifest, loadShaders } from "./package.js";
+import { fetchDense, fetchEnvironment, fetchMesh, fetchTextures, loadManifest, loadShaders } from "./package.js";
 import { Renderer, lightsReach } from "./renderer.js";
 import { applyUpdate, checkKeys, copyState, defaultState, stateFromHash, stateToHash } from "./state.js";
 import {
-  FrameStatus, addMeshOption, downloadCanvas, fillHelp, fillPanel, hideProblem, panelInset, placeHandles, showDenseLoading, showError, showGpuMemory, showNotice, showProblem,
-  syncExposure, syncLights, syncPanel, toggleHelp,
+  FrameStatus, addEnvOption, addMeshOption, downloadCanvas, fillHelp, fillPanel, hideProblem, panelInset, placeHandles, showDenseLoading, showError, showGpuMemory, showNotice, showProblem,
+  syncEnvironment, syncExposure, syncLights, syncPanel, toggleHelp,
 } from "./ui.js";
 
 // Automatic resolution: a full-resolution frame follows once the view has been still this long.
@@ -49,6 +52,9 @@ export class Viewer {
     this.probed = ""; // what the last probe saw (probeKey)
     this.unlit = false; // no light reached a visible vertex at the last probe
     this.files = 0; // mesh files opened
+    this.envFiles = 0; // environment maps opened
+    this.envs = new Map(); // name -> {label, map (ENV_PIXELS), background, table (once built)}
+    this.envShown = ""; // the environment (name and intensity) on the GPU
     this.hash = ""; // the URL fragment last written
     this.hashAt = 0;
   }
@@ -67,6 +73,7 @@ export class Viewer {
     const raw = mat.variants.raw;
     const buffers = Promise.all([this.fetchTextures(mat.textures), raw ? this.fetchTextures(raw.textures) : []]);
     const meshFiles = fetchMesh(mat, mat.initial_mesh);
+    const envFiles = fetchEnvironment(mat);
     // Compile while the textures arrive: the GPU process works through the commands meanwhile.
     this.library = await library;
     const pending = r.startForm(this.library, mat.defines);
@@ -77,18 +84,29 @@ export class Viewer {
     const program = r.linkProgram(pending);
     this.stats.programMs = performance.now();
     r.addForm("main", program, { uniforms: mat.uniforms, raw }, main, rawTextures);
-    this.state = defaultState();
+    const env = await envFiles;
+    this.envSpec = env;
+    for (const m of env ? env.maps : []) this.envs.set(m.name, { label: m.label, map: m, background: m });
+    this.state = defaultState(env ? env.spec.initial : null);
     this.state.panel = window.innerWidth >= NARROW;
     this.buildUI(); // before the mesh: framing it measures the panel
     await this.setMesh(mat.initial_mesh, await meshFiles);
-    await this.applyHash(location.hash);
+    await this.applyHash(location.hash); // before the first table: the address may name another
     // The fragment the user gave (the page may have rewritten the address since).
     window.addEventListener("hashchange", (e) => this.applyHash(new URL(e.newURL).hash));
     r.checkNoError("while setting up");
     this.syncUI();
     this.stats.uploadMs = performance.now();
+    // The first frame before the environment's table, which takes seconds on a software GL: the
+    // fill lights it until the table is there.
     this.timedDraw(1); // waits for the first frame, and learns what a frame costs
     this.stats.firstFrameMs = performance.now();
+    this.showEnvironment();
+    this.stats.envTableMs = performance.now();
+    this.stats.envBuildMs = this.envBuildMs || 0; // a duration: building the table
+    this.probed = null; // the same state, lit otherwise: expose it again
+    this.probe();
+    this.timedDraw(1);
     requestAnimationFrame((t) => this.loop(t));
   }
 
@@ -203,6 +221,54 @@ export class Viewer {
     }
   }
 
+  // -- the environment -----------------------------------------------------------------------
+  // The table of environment `name` (built on first use).
+  environmentTable(name) {
+    const e = this.envs.get(name);
+    check(e, `env ${name}: expected one of none, ${[...this.envs.keys()].join(", ")}`);
+    if (!e.table) {
+      e.table = buildTable(e.map.radiance, this.envSpec.spec, this.mat.defines, this.envSpec.functions);
+      this.envBuildMs = e.table.ms;
+    }
+    return e.table;
+  }
+
+  // The state's environment on the GPU: its table and its background at its intensity.
+  showEnvironment() {
+    const s = this.state;
+    if (s.env === "none") return;
+    const key = `${s.env}\n${s.envIntensity}`;
+    if (key === this.envShown) return;
+    const r = this.renderer;
+    if (!this.envShown.startsWith(`${s.env}\n`)) {
+      r.setEnvironment(this.environmentTable(s.env));
+      showGpuMemory(r.gpuBytes);
+    }
+    r.setBackground(this.envs.get(s.env).background, s.envIntensity);
+    this.envShown = key;
+  }
+
+  // Light by the equirectangular Radiance map of a dropped or picked file; a file it cannot read
+  // is said so in the error box, and the view stays as it was.
+  async openEnvironmentFile(file) {
+    try {
+      check(/\.(hdr|pic)$/i.test(file.name), "expected a Radiance .hdr map (an .exr map: give it to btfquilt view or export --env)");
+      check(this.envSpec, "this package has no environment lighting");
+      check(file.size <= MAX_HDR_BYTES, `${(file.size / 2 ** 20).toFixed(0)} MiB; expected at most ${MAX_HDR_BYTES / 2 ** 20} MiB`);
+      const full = decodeHdr(new Uint8Array(await file.arrayBuffer()));
+      const [cols, rows] = this.envSpec.spec.pixels;
+      const map = { rows, cols, radiance: downsample(full, cols, rows) };
+      const name = `file-${++this.envFiles}`;
+      this.envs.set(name, { label: file.name, map, background: backgroundPixels(full) });
+      addEnvOption(name, `${file.name} (file)`);
+      await this.setState({ env: name });
+      hideProblem();
+      this.notice(`${file.name}: ${full.cols}x${full.rows} pixels, lighting the material`);
+    } catch (e) {
+      showProblem("btfquilt viewer: cannot light by this map", `${file.name}: ${e.message || e}`);
+    }
+  }
+
   // -- the view in the URL --------------------------------------------------------------------
   // Apply the view of URL fragment `hash`; one that is not a view is ignored, and said so.
   async applyHash(hash) {
@@ -222,6 +288,10 @@ export class Viewer {
     if (n.dense && !this.mat.variants.dense) {
       skipped.push("dense: this package holds no dense sample");
       delete n.dense;
+    }
+    if (n.env !== undefined && n.env !== "none" && !this.envs.has(n.env)) {
+      skipped.push(`env ${n.env}: not in this package (a map opened in the page is not kept)`);
+      delete n.env;
     }
     try {
       await this.setState(n);
@@ -271,31 +341,33 @@ export class Viewer {
   // What a probe depends on.
   probeKey() {
     const s = this.state;
-    return JSON.stringify([s.mesh, s.camera, s.lights, s.uvScale, s.rawSample, s.dense, s.filter, this.renderer.shiftX, this.canvas.width / this.canvas.height]);
+    return JSON.stringify([s.mesh, s.camera, s.lights, s.env, s.envRotation, s.envIntensity, s.uvScale, s.rawSample, s.dense, s.filter, this.renderer.shiftX, this.canvas.width / this.canvas.height]);
   }
 
   // Probe the frame: undo a camera move that lost the object (or frame the object where no
-  // earlier camera showed it), and set the automatic exposure from the lit pixels. The
-  // exposure's probe has the fill at full strength: every light reaches every point there
-  // (from the camera's direction where it is below the point's horizon), so a light moved
-  // behind the object, lighting a rim only, leaves the exposure where it was and the unlit
-  // side shows at the fill's level.
+  // earlier camera showed it), and set the automatic exposure from the lit pixels. Without an
+  // environment lighting the frame, the exposure's probe has the fill at full strength: every
+  // light reaches every point there (from the camera's direction where it is below the point's
+  // horizon), so a light moved behind the object, lighting a rim only, leaves the exposure
+  // where it was and the unlit side shows at the fill's level. The environment reaches every
+  // point itself.
   probe() {
     const key = this.probeKey();
     if (key === this.probed && !this.checkView) return;
     const r = this.renderer;
-    let p = r.probe(this.state, 1);
+    const fill = r.envLights(this.state) ? 0 : 1;
+    let p = r.probe(this.state, fill);
     if (this.checkView && p.covered < MIN_COVERED * p.total) {
       if (this.lastGood) this.state.camera = { ...this.lastGood };
       else {
         const m = this.currentMesh();
         frameMesh(this.state, m, m, this.freeAspect()); // the lights stay where they are
       }
-      p = r.probe(this.state, 1);
+      p = r.probe(this.state, fill);
     }
     this.checkView = false;
     if (p.covered >= MIN_COVERED * p.total) this.lastGood = { ...this.state.camera };
-    this.unlit = p.covered > 0 && !lightsReach(this.currentMesh(), this.state.camera.eye, this.state.lights);
+    this.unlit = fill > 0 && p.covered > 0 && !lightsReach(this.currentMesh(), this.state.camera.eye, this.state.lights);
     if (this.state.exposureAuto && p.lit.length) {
       this.state.exposure = Math.min(AUTO_EXPOSURE_LEVEL / Math.max(percentile(p.lit, 0.99), 1e-6), MAX_EXPOSURE);
       syncExposure(this.state);
@@ -365,9 +437,11 @@ export class Viewer {
 
   async setState(n) {
     checkKeys(n);
+    if (n.env !== undefined && n.env !== "none") this.environmentTable(n.env); // an unknown one throws here
     if (n.mesh !== undefined) await this.setMesh(n.mesh);
     if (n.dense) await this.loadDense();
     applyUpdate(this.state, n, this.maxLights);
+    this.showEnvironment();
     this.syncUI();
     this.dirty = true;
     return this.getState();
@@ -381,6 +455,7 @@ export class Viewer {
   // -- the panel ----------------------------------------------------------------------------
   buildUI() {
     fillPanel(this.mat, this.renderer.gpuBytes);
+    for (const [name, e] of this.envs) addEnvOption(name, e.label);
     fillHelp(SHORTCUTS.map(([keys, does]) => [keys, does]));
     this.controls = new Controls(this);
     this.syncUI();
@@ -397,6 +472,7 @@ export class Viewer {
   syncUI() {
     if (!this.controls) return; // before buildUI
     syncPanel(this.state, this.mat.info);
+    syncEnvironment(this.state, Boolean(this.envSpec));
     this.syncLightUI();
   }
 }
