@@ -39,6 +39,12 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
         "within --p of equation (2), or within --tolerance of the best",
     )
     p.add_argument("--candidates", type=COUNT, default=16, help="short list of --rule seam")
+    p.add_argument(
+        "--ssd-weight",
+        type=bounded(float, 0),
+        help="--rule seam: price a candidate by its seam plus this times its match's SSD "
+        "(default: 0.03 for quilt-image, 0 for synthesize)",
+    )
     p.add_argument("--p", type=bounded(float, 0), default=0.1, help="tolerance p of equation (2)")
     p.add_argument(
         "--tolerance", type=bounded(float, 0), default=0.1, help="Efros-Freeman tolerance"
@@ -56,7 +62,10 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
 
 
 def _quilt_options(a: argparse.Namespace) -> dict[str, Any]:
+    # --ssd-weight left out: each command's own default (quilt_image's differs).
+    chosen = {} if a.ssd_weight is None else {"ssd_weight": a.ssd_weight}
     return {
+        **chosen,
         "rule": a.rule,
         "candidates": a.candidates,
         "p": a.p,

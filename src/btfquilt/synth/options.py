@@ -12,6 +12,7 @@ from .cut import CUT_COSTS
 __all__ = [
     "CANDIDATES",
     "CUT_JUMP",
+    "IMAGE_SSD_WEIGHT",
     "MAX_INDEX",
     "OVERLAP_FRACTIONS",
     "RULES",
@@ -22,6 +23,9 @@ __all__ = [
 
 RULES = ("seam", "paper", "efros-freeman")
 CANDIDATES = 16  # short list of the rule "seam"
+#: ``ssd_weight`` of plain images (:func:`~.image.quilt_image`): measured in
+#: benchmarks/bench_quality.py (CHANGELOG); BTFs keep 0 until measured on their seam ratio.
+IMAGE_SSD_WEIGHT = 0.03
 CUT_JUMP = 0  # the seam cut moves freely from row to row
 #: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
 OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8, 3 / 4)
@@ -76,6 +80,12 @@ class QuiltOptions:
         Short list of the rule ``"seam"``: fewer find worse seams, more cost pricing for little
         gain. It is not pruned to the matches near the best SSD: the cheapest seam is often not
         among the closest matches.
+    ssd_weight : float
+        Rule ``"seam"``: a candidate's price is its seam's plus this times the SSD of its match
+        (equation 1 over the overlap). 0 (default): the seam alone, what the seam ratio
+        measures; above 0, how well the whole overlap agrees counts too, which keeps the
+        output's neighbourhoods closer to the sample's (the local fidelity of
+        ``benchmarks/bench_quality.py``; plain images default to :data:`IMAGE_SSD_WEIGHT`).
     p : float
         Tolerance of equation (2) (rule ``"paper"``).
     tolerance : float
@@ -113,6 +123,7 @@ class QuiltOptions:
     overlap: int | None = None
     rule: str = "seam"
     candidates: int = CANDIDATES
+    ssd_weight: float = 0.0
     p: float = 0.1
     tolerance: float = 0.1
     seed: int = 0
@@ -139,6 +150,10 @@ class QuiltOptions:
         if self.cut_cost not in CUT_COSTS:
             raise BtfquiltError(
                 f"expected one of {CUT_COSTS}, got {self.cut_cost!r}", field="cut_cost"
+            )
+        if not (0 <= self.ssd_weight and np.isfinite(self.ssd_weight)):  # NaN fails too
+            raise BtfquiltError(
+                f"expected ssd_weight >= 0, got {self.ssd_weight}", field="ssd_weight"
             )
         if self.candidates < 1:
             raise BtfquiltError(f"expected at least 1, got {self.candidates}", field="candidates")

@@ -103,7 +103,8 @@ def quilt(
     size : (int, int)
         Output (rows, cols): any size.
     patch, overlap, **options
-        The fields of :class:`~.options.QuiltOptions` (``rule``, ``candidates``, ``p``,
+        The fields of :class:`~.options.QuiltOptions` (``rule``, ``candidates``,
+        ``ssd_weight``, ``p``,
         ``tolerance``, ``seed``, ``tileable``, ``sample_wraps``, ``cut``, ``cut_cost``,
         ``cut_jump``), which say what they do and hold the defaults.
     cut_features : ndarray of shape (Hs, Ws, C'), optional
@@ -172,6 +173,7 @@ def quilt(
         "p": opts.p,
         "rule": opts.rule,
         "candidates": opts.candidates,
+        "ssd_weight": opts.ssd_weight,
         "tolerance": opts.tolerance,
         "seed": opts.seed,
         "tileable": opts.tileable,
@@ -296,7 +298,10 @@ class _Quilt:
             if opts.rule == "seam":
                 short, corners = _kernels.shortlist(costs, min(opts.candidates, costs.size), span_c)
                 jump = opts.cut_jump
-                if opts.cut and self.seam:  # the cheapest's cut comes with its price
+                if opts.ssd_weight > 0:  # every seam priced in full, then the match added
+                    priced = seam_costs(old, placed, g, corners, jump=jump, bound=False, **strips)
+                    priced = priced + opts.ssd_weight * costs[short]
+                elif opts.cut and self.seam:  # the cheapest's cut comes with its price
                     priced, new = seam_choice(old, placed, g, corners, jump=jump, **strips)
                 else:
                     priced = seam_costs(old, placed, g, corners, jump=jump, bound=True, **strips)
