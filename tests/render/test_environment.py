@@ -117,7 +117,7 @@ def test_the_table_lights_as_the_model_lit_exactly(gl_ctx, forms, studio):
     mat = forms["balanced"]
     with Renderer(mat, (40, 40), gl_ctx) as r:
         r.set_environment(EnvironmentTable.build(studio, mat), 30.0)
-        st, view, angles, gl = _plane_points(r, 4)
+        st, view, angles, gl = _plane_points(r, 12)
     data = Taps.at(mat, st, np.full(len(st), -5.0), "nearest").data(mat)
     d, weighted = environment_pixels(studio)
     local = d @ frame_matrices(angles[:1])[0]  # the plane: one frame
