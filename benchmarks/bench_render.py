@@ -83,6 +83,17 @@ def frame_ms(r: Renderer, mesh: Any, camera: Camera, lights: list[PointLight], n
     return 1000 * statistics.median(times)
 
 
+def unit(key: str, value: float) -> str:
+    """A figure of the table with its unit, named by the key's ending."""
+    if key.endswith("_ms"):
+        return f"{value} ms"
+    if key.endswith("_s"):
+        return f"{value} s"
+    if key.endswith("_bytes"):
+        return f"{value / 2**20:.1f} MiB"
+    return f"{value}x" if key.endswith("_ratio") else str(value)
+
+
 def filtering_figure(ctx: Any, mat: RenderMaterial, path: Path) -> dict[str, float]:
     """Nearest level 0, full filtering and a 6x6 supersampled reference, side by side; RMS
     error (8-bit levels) over the plane's pixels."""
@@ -168,7 +179,7 @@ def main() -> None:
                     f"{form:12s} {size[0]}x{size[1]}: full filtering {row['full_ms']:.1f} ms = "
                     f"{row['fps']:.1f} fps"
                     + "".join(
-                        f"; {k} {v} ms" for k, v in row.items() if k not in ("full_ms", "fps")
+                        f"; {k} {unit(k, v)}" for k, v in row.items() if k not in ("full_ms", "fps")
                     )
                 )
         gb = mat.info
