@@ -25,6 +25,7 @@ from btfquilt.render.environment import (
     EnvironmentTable,
     builtin_environment,
     environment_pixels,
+    frame_angles,
     frame_matrices,
     load_environment,
     resolve_environment,
@@ -252,3 +253,17 @@ def test_a_radiance_hdr_map_lights_as_its_pixels_say(tmp_path):
     assert env.radiance.shape == (rows, cols, 3)
     np.testing.assert_allclose(env.radiance, 1.00390625)
     np.testing.assert_allclose(env.irradiance().mean(), np.pi * 1.00390625, rtol=1e-3)
+
+
+def test_frame_angles_and_matrices_are_inverse():
+    """The shader's env_angles (frame_angles, its numpy twin) and the rotation of the table's
+    frames (frame_matrices) describe the same frame: columns t, n x t, n."""
+    rng = np.random.default_rng(5)
+    n = rng.normal(size=(50, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    t = np.cross(n, rng.normal(size=(50, 3)))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    rot = frame_matrices(frame_angles(n, t))
+    np.testing.assert_allclose(rot[:, :, 2], n, atol=1e-12)
+    np.testing.assert_allclose(rot[:, :, 0], t, atol=1e-12)
+    np.testing.assert_allclose(rot[:, :, 1], np.cross(n, t), atol=1e-12)

@@ -58,6 +58,10 @@ __all__ = [
     "environment_frame",
     "environment_pixels",
     "frame_angles",
+    "frame_matrices",
+    "grid_angles",
+    "grid_coefficients",
+    "hemisphere_coefficients",
     "load_environment",
     "resolve_environment",
 ]
