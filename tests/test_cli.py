@@ -177,11 +177,13 @@ def help_text(capsys, command):
 @pytest.mark.parametrize("command", ["synthesize", "quilt-image"])
 def test_quilting_options_are_the_librarys(capsys, command):
     from btfquilt.cli import parser
-    from btfquilt.synth.options import OVERLAP_FRACTIONS, QuiltOptions
+    from btfquilt.synth.options import IMAGE_SSD_WEIGHT, OVERLAP_FRACTIONS, QuiltOptions
     from btfquilt.synth.quilt import TRIAL_SEAM_RATIO
 
     a = parser().parse_args([command, "in", "-o", "out"])
-    defaults = QuiltOptions()
+    # Plain images price a match's SSD beside its seam by default (quilt_image's default).
+    weight = IMAGE_SSD_WEIGHT if command == "quilt-image" else QuiltOptions().ssd_weight
+    defaults = dataclasses.replace(QuiltOptions(), ssd_weight=weight)
     for f in dataclasses.fields(QuiltOptions):
         if hasattr(a, f.name) and f.name != "overlap":
             assert getattr(a, f.name) == getattr(defaults, f.name), f.name

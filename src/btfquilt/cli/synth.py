@@ -11,6 +11,9 @@ from typing import Any
 from ..errors import BtfquiltError
 from ._args import COUNT, MAX_SEED, NONNEGATIVE, SEED, bounded, size
 
+#: As synth.options.IMAGE_SSD_WEIGHT, stated without importing the library (a test holds the
+#: two equal).
+IMAGE_SSD_WEIGHT = 0.03
 #: As synth.btf_synthesis.SEAM_SAMPLES, which the help states without importing the library.
 SEAM_SAMPLES = 16
 
@@ -19,7 +22,7 @@ SEAM_SAMPLES = 16
 PAPER_METHOD = "--overlap 6 --rule paper --cut-cost overlap --cut-jump 1 --features paper"
 
 
-def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
+def _add_quilt_options(p: argparse.ArgumentParser, unit: str, ssd_weight: float) -> None:
     """The options of the quilting itself, as ``quilt-image`` and ``synthesize`` share them."""
     p.add_argument("--size", type=size, default=(256, 256), help="N or WxH (default 256)")
     p.add_argument(
@@ -42,8 +45,9 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
     p.add_argument(
         "--ssd-weight",
         type=bounded(float, 0),
-        help="--rule seam: price a candidate by its seam plus this times its match's SSD "
-        "(default: 0.03 for quilt-image, 0 for synthesize)",
+        default=ssd_weight,
+        help=f"--rule seam: price a candidate by its seam plus this times its match's SSD "
+        f"(default {ssd_weight:g})",
     )
     p.add_argument("--p", type=bounded(float, 0), default=0.1, help="tolerance p of equation (2)")
     p.add_argument(
@@ -62,10 +66,8 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str) -> None:
 
 
 def _quilt_options(a: argparse.Namespace) -> dict[str, Any]:
-    # --ssd-weight left out: each command's own default (quilt_image's differs).
-    chosen = {} if a.ssd_weight is None else {"ssd_weight": a.ssd_weight}
     return {
-        **chosen,
+        "ssd_weight": a.ssd_weight,
         "rule": a.rule,
         "candidates": a.candidates,
         "p": a.p,
@@ -81,7 +83,7 @@ def add_quilt_image(sub: Any) -> None:
     p = sub.add_parser("quilt-image", help="image quilting of a plain image (PNG, JPEG, ...)")
     p.add_argument("input", help="the sample image")
     p.add_argument("-o", "--output", required=True, help="output PNG")
-    _add_quilt_options(p, "pixels")
+    _add_quilt_options(p, "pixels", IMAGE_SSD_WEIGHT)
     p.add_argument("--seams", help="also write the output with its seams drawn, as this PNG")
     p.add_argument("--map", help="also write the Quilting Map (.qmap.npz)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -145,7 +147,7 @@ def add_synthesize(sub: Any) -> None:
         metavar="NAME.qmap.npz",
         help="write the map to this file instead of the bundle",
     )
-    _add_quilt_options(p, "texels")
+    _add_quilt_options(p, "texels", 0.0)
     p.add_argument("--features", choices=("metric", "paper"), default="metric")
     p.add_argument("--bands", type=COUNT, default=2, help="light bands matched (paper features)")
     p.add_argument(
