@@ -352,22 +352,28 @@ def display(rgb: ArrayLike, exposure: float = 1.0, tonemap: str = "clip") -> F32
     return linear_to_srgb(c)
 
 
+def _sample_texels(
+    btf: BTF, qmap: QuiltingMap | None, st: ArrayLike
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The sample texels (rows, cols; each (n,)) that points ``st`` (n, 2) show: the nearest
+    output texel through ``qmap``, or the sample tiled without one."""
+    f = np.floor(np.asarray(st, dtype=np.float64).reshape(-1, 2)).astype(np.intp)
+    if qmap is None:
+        return np.mod(f[:, 1], btf.data.shape[2]), np.mod(f[:, 0], btf.data.shape[3])
+    ho, wo = qmap.size
+    rc = qmap.indices[np.mod(f[:, 1], ho), np.mod(f[:, 0], wo)].astype(np.intp)
+    return rc[:, 0], rc[:, 1]
+
+
 def ground_truth(
     btf: BTF, qmap: QuiltingMap | None, st: ArrayLike, view_ts: ArrayLike, light_ts: ArrayLike
 ) -> F32:
     """The dense BTF at points (nearest output texel through ``qmap``), interpolated
     barycentrically among the enclosing measured view and light directions: (n, 3)."""
-    st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
-    f = np.floor(st).astype(np.intp)
-    if qmap is None:
-        r, c = np.mod(f[:, 1], btf.data.shape[2]), np.mod(f[:, 0], btf.data.shape[3])
-    else:
-        ho, wo = qmap.size
-        rc = qmap.indices[np.mod(f[:, 1], ho), np.mod(f[:, 0], wo)].astype(np.intp)
-        r, c = rc[:, 0], rc[:, 1]
+    r, c = _sample_texels(btf, qmap, st)
     vi, vw = btf.views.enclosing(_unit(view_ts).reshape(-1, 3))
     li, lw = btf.lights.enclosing(_unit(light_ts).reshape(-1, 3))
-    out = np.zeros((len(st), 3), np.float32)
+    out = np.zeros((len(r), 3), np.float32)
     data = np.asarray(btf.data)
     for a in range(3):
         for b in range(3):
@@ -392,20 +398,13 @@ def environment_ground_truth(
     view and light directions: (n, 3). Below the lowest measured light the BTF's cosine is
     carried on to the horizon (the lowest ring's values scaled by cos theta / cos theta_ring):
     a value holds the cosine, which is 0 at the horizon."""
-    st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
-    f = np.floor(st).astype(np.intp)
-    if qmap is None:
-        r, c = np.mod(f[:, 1], btf.data.shape[2]), np.mod(f[:, 0], btf.data.shape[3])
-    else:
-        ho, wo = qmap.size
-        rc = qmap.indices[np.mod(f[:, 1], ho), np.mod(f[:, 0], wo)].astype(np.intp)
-        r, c = rc[:, 0], rc[:, 1]
+    r, c = _sample_texels(btf, qmap, st)
     d, weighted = environment_pixels(env)
     vi, vw = btf.views.enclosing(_unit(view_ts).reshape(-1, 3))
     data = np.asarray(btf.data)
     frames = frame_matrices(angles)
     lowest = float(np.cos(btf.lights.theta.max()))
-    out = np.zeros((len(st), 3), np.float32)
+    out = np.zeros((len(r), 3), np.float32)
     cache: dict[bytes, NDArray[np.float64]] = {}
     for n, rot in enumerate(frames):
         key = np.round(rot, 9).tobytes()
