@@ -32,8 +32,6 @@ from btfquilt.render.environment import (
     BUILTIN_ENVIRONMENTS,
     EnvironmentTable,
     builtin_environment,
-    environment_pixels,
-    frame_matrices,
     hemisphere_coefficients,
 )
 from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
@@ -60,13 +58,7 @@ def plane_points(r: Renderer) -> tuple[Any, ...]:
 
 def model_lit_exactly(mat: RenderMaterial, env: Any, st: Any, view: Any, angles: Any) -> Any:
     data = Taps.at(mat, st, np.full(len(st), -5.0), "nearest").data(mat)
-    d, weighted = environment_pixels(env)
-    local = d @ frame_matrices(angles[:1])[0]  # the plane: one frame
-    up = local[:, 2] > 0
-    n = int(up.sum())
-    lights = np.tile(local[up], (len(data), 1))
-    f = reference.evaluate(mat, np.repeat(data, n, 0), np.repeat(view, n, 0), lights)
-    return np.einsum("npc,pc->nc", f.reshape(len(data), n, 3), weighted[up])
+    return reference.evaluate_env_exactly(mat, data, view, env, angles)
 
 
 def table_errors(mat: RenderMaterial, env: Any) -> dict[str, Any]:

@@ -24,7 +24,6 @@ from btfquilt.render.environment import (
     Environment,
     EnvironmentTable,
     builtin_environment,
-    environment_pixels,
     frame_angles,
     frame_matrices,
     load_environment,
@@ -120,13 +119,7 @@ def test_the_table_lights_as_the_model_lit_exactly(gl_ctx, forms, studio):
         r.set_environment(EnvironmentTable.build(studio, mat), 30.0)
         st, view, angles, gl = _plane_points(r, 12)
     data = Taps.at(mat, st, np.full(len(st), -5.0), "nearest").data(mat)
-    d, weighted = environment_pixels(studio)
-    local = d @ frame_matrices(angles[:1])[0]  # the plane: one frame
-    up = local[:, 2] > 0
-    n = int(up.sum())
-    lights = np.tile(local[up], (len(data), 1))
-    f = reference.evaluate(mat, np.repeat(data, n, 0), np.repeat(view, n, 0), lights)
-    exact = np.einsum("npc,pc->nc", f.reshape(len(data), n, 3), weighted[up])
+    exact = reference.evaluate_env_exactly(mat, data, view, studio, angles)
     assert _rel(gl, exact) < ENV_VS_MODEL_REL_RMS
 
 

@@ -29,6 +29,7 @@ __all__ = [
     "evaluate",
     "evaluate_dense",
     "evaluate_env",
+    "evaluate_env_exactly",
     "ground_truth",
     "light_weights",
     "radiance",
@@ -292,6 +293,28 @@ def evaluate_env(
             xv = x[np.arange(n), vi[:, i]]  # (n, K, 3)
             e += vw[:, i : i + 1] * np.einsum("nkc,nkc->nc", env, xv)
     return _env_transfer(mat, e, phi)
+
+
+def evaluate_env_exactly(
+    mat: RenderMaterial, data: F32, view: ArrayLike, env: Environment, angles: ArrayLike
+) -> F32:
+    """What the environment's table stands for: ``decode.glsl``'s BTF of per-texel ``data``
+    (n, layers*4) for tangent-space views (n, 3), decoded at every pixel of ``env`` above the
+    frame of ``angles`` (n, 3), times its radiance and solid angle, summed: (n, 3)."""
+    d, weighted = environment_pixels(env)
+    view = np.asarray(view, dtype=np.float64).reshape(-1, 3)
+    frames = frame_matrices(angles)
+    out = np.zeros((len(frames), 3), np.float32)
+    keys = [np.round(rot, 9).tobytes() for rot in frames]
+    for key in dict.fromkeys(keys):  # a point's frame at a time (the plane: one)
+        at = np.array([i for i, k in enumerate(keys) if k == key])
+        local = d @ frames[at[0]]
+        up = local[:, 2] > 0
+        n = int(up.sum())
+        lights = np.tile(local[up], (len(at), 1))
+        f = evaluate(mat, np.repeat(data[at], n, 0), np.repeat(view[at], n, 0), lights)
+        out[at] = np.einsum("npc,pc->nc", f.reshape(len(at), n, 3), weighted[up])
+    return out
 
 
 def evaluate_dense(mat: RenderMaterial, taps: Taps, view: ArrayLike, light: ArrayLike) -> F32:
