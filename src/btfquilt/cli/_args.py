@@ -110,3 +110,26 @@ def add_any_sample(p: argparse.ArgumentParser) -> None:
         help="use a --qmap made from another sample than this bundle's material (its "
         "sample_hash differs; refused otherwise)",
     )
+
+
+def add_environment(p: argparse.ArgumentParser, env_help: str) -> None:
+    """The options of environment lighting (``render``, ``view``, ``export``); ``--env`` says
+    what the command does with it."""
+    p.add_argument("--env", metavar="NAME|FILE", help=env_help)
+    p.add_argument(
+        "--env-rotation",
+        type=bounded(float, -1e6, 1e6),
+        default=0.0,
+        metavar="DEG",
+        help="turn the environment about +y, from +z towards +x (default 0)",
+    )
+    p.add_argument(
+        "--env-intensity",
+        type=bounded(float, 0, 1e12, above=True),
+        default=1.0,
+        metavar="X",
+        help="multiply the environment's radiance (default 1)",
+    )
+    p.add_argument(
+        "--background", action="store_true", help="show the environment behind the object"
+    )

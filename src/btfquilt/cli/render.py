@@ -7,7 +7,7 @@ import time
 from typing import Any
 
 from ..errors import BtfquiltError
-from ._args import NONNEGATIVE, add_any_sample, bounded, size
+from ._args import NONNEGATIVE, add_any_sample, add_environment, bounded, size
 
 #: The renderer's default texel components (``render.material.REALTIME_COMPONENTS``), stated
 #: here so that building the parser loads no renderer; a test holds the two equal.
@@ -35,34 +35,6 @@ def _exposure(text: str) -> float | None:
         raise argparse.ArgumentTypeError(
             f"expected auto or a number > 0 and <= 1e12, got {text!r}"
         ) from None
-
-
-def add_environment(p: argparse.ArgumentParser) -> None:
-    """The options of environment lighting, shared with ``view`` and ``export``."""
-    p.add_argument(
-        "--env",
-        metavar="NAME|FILE",
-        help="light by an environment as well: studio, sky, white (built in, each giving "
-        "irradiance 1 facing up) or an equirectangular .hdr / .exr map (linear radiance, its "
-        "centre looking along +z); point lights are then optional",
-    )
-    p.add_argument(
-        "--env-rotation",
-        type=bounded(float, -1e6, 1e6),
-        default=0.0,
-        metavar="DEG",
-        help="turn the environment about +y, from +z towards +x (default 0)",
-    )
-    p.add_argument(
-        "--env-intensity",
-        type=bounded(float, 0, 1e12, above=True),
-        default=1.0,
-        metavar="X",
-        help="multiply the environment's radiance (default 1)",
-    )
-    p.add_argument(
-        "--background", action="store_true", help="show the environment behind the object"
-    )
 
 
 def check_environment(a: argparse.Namespace) -> None:
@@ -127,7 +99,12 @@ def add_render(sub: Any) -> None:
         metavar="STORE",
         help="render the dense sample NAME.btf.zarr itself (uncompressed) through the same map",
     )
-    add_environment(p)
+    add_environment(
+        p,
+        "light by an environment as well: studio, sky, white (built in, each giving irradiance "
+        "1 facing up) or an equirectangular .hdr / .exr map (linear radiance, its centre "
+        "looking along +z); point lights are then optional",
+    )
     p.add_argument("--turntable", help="also write a turntable video, NAME.mp4")
     add_any_sample(p)
     p.add_argument(

@@ -5,28 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ._args import add_any_sample, bounded
+from ._args import add_any_sample, add_environment, bounded
 
 
 def _add_environment(p: argparse.ArgumentParser) -> None:
     """The page's first environment (the panel changes it)."""
-    p.add_argument(
-        "--env",
-        metavar="NAME|FILE",
-        help="the environment the page lights by first: studio (default), sky, white, none, or "
-        "an equirectangular .hdr / .exr map (shipped with the page, offered beside the "
-        "built-ins)",
-    )
-    p.add_argument(
-        "--env-rotation", type=bounded(float, -1e6, 1e6), default=0.0, metavar="DEG",
-        help="turn the environment about +y, from +z towards +x (default 0)",
-    )  # fmt: skip
-    p.add_argument(
-        "--env-intensity", type=bounded(float, 0, 1e12, above=True), default=1.0, metavar="X",
-        help="multiply the environment's radiance (default 1)",
-    )  # fmt: skip
-    p.add_argument(
-        "--background", action="store_true", help="show the environment behind the object"
+    add_environment(
+        p,
+        "the environment the page lights by first: studio (default), sky, white, none, or an "
+        "equirectangular .hdr / .exr map (shipped with the page, offered beside the built-ins)",
     )
 
 
