@@ -57,3 +57,16 @@ def open_page(browser, url: str, wait: bool = True) -> Page:
     if wait:
         page.evaluate("window.btfquilt.ready")
     return p
+
+
+def drop(page, name: str, data: bytes) -> None:
+    """Drop a file on the page as a user does (a DragEvent with a DataTransfer)."""
+    page.evaluate(
+        """([name, data]) => {
+          const dt = new DataTransfer();
+          dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
+          const init = {dataTransfer: dt, bubbles: true, cancelable: true};
+          window.dispatchEvent(new DragEvent("drop", init));
+        }""",
+        [name, base64.b64encode(data).decode()],
+    )

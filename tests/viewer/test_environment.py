@@ -31,7 +31,7 @@ from btfquilt.render.renderer import Renderer
 from btfquilt.viewer.package import env_map
 from btfquilt.viewer.site import load_inputs, write_package_of
 
-from .kit import VIEWPORT, open_page, wait_until
+from .kit import VIEWPORT, drop, open_page, wait_until
 
 SIZE = (VIEWPORT["width"], VIEWPORT["height"])
 BACKGROUND = np.array([15, 15, 18])  # the clear colour (0.06, 0.06, 0.07) as bytes
@@ -210,18 +210,6 @@ def test_the_picker_rotation_and_background_change_the_frame(page):
     assert page.page.is_hidden("#env-note") and page.errors() == [], page.messages
 
 
-def drop(p, name: str, data: bytes) -> None:
-    p.page.evaluate(
-        """([name, data]) => {
-          const dt = new DataTransfer();
-          dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
-          const init = {dataTransfer: dt, bubbles: true, cancelable: true};
-          window.dispatchEvent(new DragEvent("drop", init));
-        }""",
-        [name, base64.b64encode(data).decode()],
-    )
-
-
 def test_a_dropped_hdr_lights_the_material_and_a_bad_one_is_refused(page, tmp_path):
     rng = np.random.default_rng(5)
     pixels_ = rng.uniform(0, 4, (128, 256, 3)) * np.linspace(2, 0.1, 128)[:, None, None]
@@ -241,7 +229,7 @@ def test_a_dropped_hdr_lights_the_material_and_a_bad_one_is_refused(page, tmp_pa
         assert_close(np.reshape(got, want.shape), want, "float32")
     page.state(mesh="sphere", env="studio", background=False, panel=False)
     before = pixels(page)
-    drop(page, "room.hdr", data)
+    drop(page.page, "room.hdr", data)
     wait_until(page.page, "window.btfquilt.getState().env === 'file-1'")
     assert np.abs(pixels(page).astype(int) - before).mean() > 0.5
     assert "room.hdr (file)" in page.page.text_content("#env")
@@ -250,7 +238,7 @@ def test_a_dropped_hdr_lights_the_material_and_a_bad_one_is_refused(page, tmp_pa
         ("cut.hdr", data[: len(data) // 2], "truncated"),
         ("map.exr", b"v/1\x01", "btfquilt view or export --env"),
     ):
-        drop(page, name, bad)
+        drop(page.page, name, bad)
         wait_until(page.page, "!document.getElementById('error').hidden")
         text = page.page.text_content("#error")
         assert name in text and says in text, text

@@ -5,7 +5,6 @@ the mesh (drawn as the headless renderer draws the same file)."""
 
 from __future__ import annotations
 
-import base64
 import json
 import struct
 from pathlib import Path
@@ -20,7 +19,7 @@ from btfquilt.render.material import REALTIME_COMPONENTS, RenderMaterial
 from btfquilt.render.mesh import builtin, load_mesh
 from btfquilt.render.renderer import Renderer
 
-from .kit import VIEWPORT, open_page, wait_until
+from .kit import VIEWPORT, drop, open_page, wait_until
 
 SIZE = (VIEWPORT["width"], VIEWPORT["height"])
 BACKGROUND = np.array([15, 15, 18])  # the clear colour (0.06, 0.06, 0.07) as bytes
@@ -325,19 +324,6 @@ def test_the_panel_leaves_the_object_free_and_the_frame_time_shows(ux):
         page, "/^frame [0-9.]+ ms/.test(document.getElementById('status-frame').textContent)"
     )
     assert page.is_visible("#status-frame")
-
-
-def drop(page, name: str, data: bytes) -> None:
-    """Drop a file on the page as a user does (a DragEvent with a DataTransfer)."""
-    page.evaluate(
-        """([name, data]) => {
-          const dt = new DataTransfer();
-          dt.items.add(new File([Uint8Array.from(atob(data), (c) => c.charCodeAt(0))], name));
-          const init = {dataTransfer: dt, bubbles: true, cancelable: true};
-          window.dispatchEvent(new DragEvent("drop", init));
-        }""",
-        [name, base64.b64encode(data).decode()],
-    )
 
 
 def same_as_headless(ux, headless, mesh, camera: Camera, light: PointLight) -> None:
