@@ -177,19 +177,24 @@ def help_text(capsys, command):
 @pytest.mark.parametrize("command", ["synthesize", "quilt-image"])
 def test_quilting_options_are_the_librarys(capsys, command):
     from btfquilt.cli import parser
-    from btfquilt.synth.options import IMAGE_SSD_WEIGHT, OVERLAP_FRACTIONS, QuiltOptions
+    from btfquilt.synth import options
     from btfquilt.synth.quilt import TRIAL_SEAM_RATIO
 
     a = parser().parse_args([command, "in", "-o", "out"])
-    # Plain images price a match's SSD beside its seam by default (quilt_image's default).
-    weight = IMAGE_SSD_WEIGHT if command == "quilt-image" else QuiltOptions().ssd_weight
-    defaults = dataclasses.replace(QuiltOptions(), ssd_weight=weight)
-    for f in dataclasses.fields(QuiltOptions):
+    defaults = options.QuiltOptions()
+    if command == "quilt-image":  # quilt_image's defaults
+        defaults = dataclasses.replace(
+            defaults, ssd_weight=options.IMAGE_SSD_WEIGHT, usage_weight=options.IMAGE_USAGE_WEIGHT
+        )
+    for f in dataclasses.fields(options.QuiltOptions):
         if hasattr(a, f.name) and f.name != "overlap":
             assert getattr(a, f.name) == getattr(defaults, f.name), f.name
     assert a.overlap is None and a.cut_jump == defaults.cut_jump
-    fractions = ", ".join(str(Fraction(x).limit_denominator(16)) for x in OVERLAP_FRACTIONS)
     text = help_text(capsys, command)
+    if command == "quilt-image":
+        assert options.IMAGE_OVERLAP_FRACTION == 1 / 6 and "a sixth of the patch" in text
+        return
+    fractions = ", ".join(str(Fraction(x).limit_denominator(16)) for x in options.OVERLAP_FRACTIONS)
     assert f"the narrowest of {fractions} of the patch" in text
     assert f"within a seam ratio of {TRIAL_SEAM_RATIO:g}" in text
 

@@ -405,9 +405,10 @@ def test_overlap_trial_is_the_first_rows_of_the_map():
 
 @pytest.mark.parametrize(
     "options",
-    [{}, {"tileable": True}, {"rule": "paper", "p": 0.5}, {"overlap": 0}, {"cut": False}],
-    ids=["defaults", "tileable", "paper", "no-overlap", "no-cut"],
-)
+    [{}, {"tileable": True}, {"rule": "paper", "p": 0.5}, {"overlap": 0}, {"cut": False},
+     {"usage_weight": 0.5, "ssd_weight": 0.1}, {"usage_weight": 0.5, "tileable": True}],
+    ids=["defaults", "tileable", "paper", "no-overlap", "no-cut", "usage", "usage-tileable"],
+)  # fmt: skip
 def test_threads_make_the_same_map(texture, options):
     one = quilt(texture, (150, 170), 24, seed=3, threads=1, **options)
     for threads in (2, 3):

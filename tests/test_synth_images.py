@@ -7,6 +7,7 @@ import zlib
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 from PIL import Image
 
 from btfquilt.cli import main
@@ -174,3 +175,35 @@ def test_ssd_weight_adds_the_match_to_the_seam_price(tmp_path):
     args = ["quilt-image", str(tmp_path / "in.png"), "-o", str(tmp_path / "o.png"), "--patch"]
     assert main([*args, "16", "--ssd-weight", "0", "--map", str(tmp_path / "m.qmap.npz")]) == 0
     assert QuiltingMap.load(tmp_path / "m.qmap.npz").meta["ssd_weight"] == 0.0
+
+
+def test_plain_images_quilt_with_their_own_defaults(tmp_path):
+    from btfquilt.synth.options import IMAGE_USAGE_WEIGHT, image_overlap
+
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 256, (48, 48, 3)).astype(np.uint8)
+    _, qm = quilt_image(image, (80, 80), 24)
+    assert qm.meta["overlap"] == image_overlap(24) == 4
+    assert qm.meta["ssd_weight"] == IMAGE_SSD_WEIGHT
+    assert qm.meta["usage_weight"] == IMAGE_USAGE_WEIGHT
+    _, given = quilt_image(image, (80, 80), 24, 9, usage_weight=0.0)
+    assert given.meta["overlap"] == 9 and given.meta["usage_weight"] == 0.0
+
+
+def test_usage_weight_spreads_the_patches_over_the_sample():
+    """Pricing the use of the sample leaves fewer of its texels unused and none used as often."""
+    rng = np.random.default_rng(5)
+    sample = rng.random((48, 48, 1)).astype(np.float32)
+
+    def uses(qm: QuiltingMap) -> NDArray[np.intp]:
+        flat = qm.indices[..., 0].astype(np.intp) * 48 + qm.indices[..., 1]
+        return np.bincount(flat.ravel(), minlength=48 * 48)
+
+    kw = dict(seed=2, ssd_weight=0.1, progress=False)
+    plain = quilt(sample, (160, 160), 16, 4, **kw)
+    spread = quilt(sample, (160, 160), 16, 4, usage_weight=0.5, **kw)
+    assert np.mean(uses(spread) > 0) > np.mean(uses(plain) > 0) + 0.05
+    assert uses(spread).max() < 0.8 * uses(plain).max()
+    assert spread.meta["usage_weight"] == 0.5 and plain.meta["usage_weight"] == 0.0
+    with pytest.raises(BtfquiltError, match="usage_weight: expected usage_weight >= 0"):
+        quilt(sample, (64, 64), 16, usage_weight=float("nan"))

@@ -11,9 +11,11 @@ from typing import Any
 from ..errors import BtfquiltError
 from ._args import COUNT, MAX_SEED, NONNEGATIVE, SEED, bounded, size
 
-#: As synth.options.IMAGE_SSD_WEIGHT, stated without importing the library (a test holds the
-#: two equal).
-IMAGE_SSD_WEIGHT = 0.03
+#: As synth.options' IMAGE_* defaults, stated without importing the library (a test holds
+#: them equal).
+IMAGE_SSD_WEIGHT = 0.15
+IMAGE_USAGE_WEIGHT = 0.2
+IMAGE_OVERLAP = "a sixth of the patch, Efros and Freeman's"
 #: As synth.btf_synthesis.SEAM_SAMPLES, which the help states without importing the library.
 SEAM_SAMPLES = 16
 
@@ -22,8 +24,14 @@ SEAM_SAMPLES = 16
 PAPER_METHOD = "--overlap 6 --rule paper --cut-cost overlap --cut-jump 1 --features paper"
 
 
-def _add_quilt_options(p: argparse.ArgumentParser, unit: str, ssd_weight: float) -> None:
-    """The options of the quilting itself, as ``quilt-image`` and ``synthesize`` share them."""
+def _add_quilt_options(p: argparse.ArgumentParser, unit: str, image: bool) -> None:
+    """The options of the quilting itself, as ``quilt-image`` (``image``) and ``synthesize``
+    share them, with the defaults of each."""
+    ssd_weight, usage_weight = (IMAGE_SSD_WEIGHT, IMAGE_USAGE_WEIGHT) if image else (0.0, 0.0)
+    overlap = IMAGE_OVERLAP if image else (
+        "the narrowest of 1/3, 1/2, 5/8, 3/4 of the patch whose first rows of patches join "
+        "within a seam ratio of 1.3, else the widest"
+    )  # fmt: skip
     p.add_argument("--size", type=size, default=(256, 256), help="N or WxH (default 256)")
     p.add_argument(
         "--patch", type=bounded(int, 2), default=32, help=f"patch edge in {unit} (default 32)"
@@ -31,8 +39,7 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str, ssd_weight: float)
     p.add_argument(
         "--overlap",
         type=NONNEGATIVE,
-        help=f"overlap in {unit} (default: the narrowest of 1/3, 1/2, 5/8, 3/4 of the patch "
-        "whose first rows of patches join within a seam ratio of 1.3, else the widest)",
+        help=f"overlap in {unit} (default: {overlap})",
     )
     p.add_argument(
         "--rule",
@@ -48,6 +55,13 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str, ssd_weight: float)
         default=ssd_weight,
         help=f"--rule seam: price a candidate by its seam plus this times its match's SSD "
         f"(default {ssd_weight:g})",
+    )
+    p.add_argument(
+        "--usage-weight",
+        type=bounded(float, 0),
+        default=usage_weight,
+        help=f"--rule seam: also multiply its price by 1 + this times how much of its sample "
+        f"window earlier patches took, relative to uniform use (default {usage_weight:g})",
     )
     p.add_argument("--p", type=bounded(float, 0), default=0.1, help="tolerance p of equation (2)")
     p.add_argument(
@@ -68,6 +82,7 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str, ssd_weight: float)
 def _quilt_options(a: argparse.Namespace) -> dict[str, Any]:
     return {
         "ssd_weight": a.ssd_weight,
+        "usage_weight": a.usage_weight,
         "rule": a.rule,
         "candidates": a.candidates,
         "p": a.p,
@@ -83,7 +98,7 @@ def add_quilt_image(sub: Any) -> None:
     p = sub.add_parser("quilt-image", help="image quilting of a plain image (PNG, JPEG, ...)")
     p.add_argument("input", help="the sample image")
     p.add_argument("-o", "--output", required=True, help="output PNG")
-    _add_quilt_options(p, "pixels", IMAGE_SSD_WEIGHT)
+    _add_quilt_options(p, "pixels", image=True)
     p.add_argument("--seams", help="also write the output with its seams drawn, as this PNG")
     p.add_argument("--map", help="also write the Quilting Map (.qmap.npz)")
     p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -147,7 +162,7 @@ def add_synthesize(sub: Any) -> None:
         metavar="NAME.qmap.npz",
         help="write the map to this file instead of the bundle",
     )
-    _add_quilt_options(p, "texels", 0.0)
+    _add_quilt_options(p, "texels", image=False)
     p.add_argument("--features", choices=("metric", "paper"), default="metric")
     p.add_argument("--bands", type=COUNT, default=2, help="light bands matched (paper features)")
     p.add_argument(

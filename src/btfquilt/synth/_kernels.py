@@ -78,3 +78,36 @@ def place_patch(canvas, cut_canvas, f, g, indices, patch_ids, filled, y, x, cy, 
                 indices[r, c, 1] = sc
                 patch_ids[r, c] = k
                 filled[r, c] = True
+
+
+@njit(cache=True, nogil=True)
+def _shared_length(a, b, p, n, wrap):
+    d = abs(a - b)
+    if not wrap:
+        return max(0, p - d)
+    d %= n
+    return max(0, p - d) + max(0, p - (n - d))
+
+
+@njit(cache=True, nogil=True)
+def usage(origins, r, c, above, corners, patch, hs, ws, wrap):
+    """How much of each candidate's sample window the placed patches of ``origins`` (rows
+    before ``r``, columns before ``above``; row ``r`` before ``c``) already took, over what
+    uniform use would give: 1 on average, 0 before any patch."""
+    out = np.zeros(corners.shape[0])
+    count = 0
+    for rr in range(r + 1):
+        last = c if rr == r else above
+        for cc in range(last):
+            oy, ox = origins[rr, cc, 0], origins[rr, cc, 1]
+            if oy < 0:
+                continue
+            count += 1
+            for j in range(corners.shape[0]):
+                ly = _shared_length(corners[j, 0], oy, patch, hs, wrap)
+                if ly == 0:
+                    continue
+                out[j] += ly * _shared_length(corners[j, 1], ox, patch, ws, wrap)
+    if count:
+        out *= hs * ws / (count * float(patch) ** 4)
+    return out

@@ -12,7 +12,7 @@ from PIL import Image
 from .._atomic import kind_of
 from ..errors import BtfquiltError
 from ..quilting_map import QuiltingMap
-from .options import IMAGE_SSD_WEIGHT
+from .options import IMAGE_SSD_WEIGHT, IMAGE_USAGE_WEIGHT, image_overlap
 from .quilt import quilt
 
 __all__ = ["load_image", "quilt_image", "seam_overlay"]
@@ -97,11 +97,14 @@ def quilt_image(
     :func:`~btfquilt.synth.quilt`.
 
     Matching runs on the encoded values (perceptually even steps); grey images on one channel.
-    ``ssd_weight`` defaults to :data:`~.options.IMAGE_SSD_WEIGHT`.
+    The defaults are those of plain images (:data:`~.options.IMAGE_SSD_WEIGHT`): ``overlap``
+    :func:`~.options.image_overlap`, ``ssd_weight`` and ``usage_weight``.
     """
     pixels = np.asarray(image)
-    if options.get("ssd_weight") is None:
-        options["ssd_weight"] = IMAGE_SSD_WEIGHT
+    overlap = image_overlap(patch) if overlap is None else overlap
+    for name, value in (("ssd_weight", IMAGE_SSD_WEIGHT), ("usage_weight", IMAGE_USAGE_WEIGHT)):
+        if options.get(name) is None:
+            options[name] = value
     grey = bool(np.all(pixels == pixels[..., :1]))
     # Integer samples of any depth on 0-1 (a library caller may pass 16-bit pixels).
     scale = np.iinfo(pixels.dtype).max if pixels.dtype.kind in "ui" else 1.0

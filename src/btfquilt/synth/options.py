@@ -12,20 +12,27 @@ from .cut import CUT_COSTS
 __all__ = [
     "CANDIDATES",
     "CUT_JUMP",
+    "IMAGE_OVERLAP_FRACTION",
     "IMAGE_SSD_WEIGHT",
+    "IMAGE_USAGE_WEIGHT",
     "MAX_INDEX",
     "OVERLAP_FRACTIONS",
     "RULES",
     "QuiltOptions",
     "default_overlap",
+    "image_overlap",
     "overlap_choices",
 ]
 
 RULES = ("seam", "paper", "efros-freeman")
 CANDIDATES = 16  # short list of the rule "seam"
-#: ``ssd_weight`` of plain images (:func:`~.image.quilt_image`): measured in
-#: benchmarks/bench_quality.py (CHANGELOG); BTFs keep 0 until measured on their seam ratio.
-IMAGE_SSD_WEIGHT = 0.03
+#: The defaults of plain images (:func:`~.image.quilt_image`), chosen on the local fidelity
+#: and tone of benchmarks/bench_quality.py: Efros and Freeman's overlap (a sixth of the patch),
+#: the match's SSD and the sample's use priced beside the seam. BTFs keep the seam alone, which
+#: their seam ratio measures.
+IMAGE_OVERLAP_FRACTION = 1 / 6
+IMAGE_SSD_WEIGHT = 0.15
+IMAGE_USAGE_WEIGHT = 0.2
 CUT_JUMP = 0  # the seam cut moves freely from row to row
 #: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
 OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8, 3 / 4)
@@ -40,6 +47,11 @@ def overlap_choices(patch: int) -> list[int]:
         if not out or overlap > out[-1]:
             out.append(overlap)
     return out
+
+
+def image_overlap(patch: int) -> int:
+    """The overlap of plain images: :data:`IMAGE_OVERLAP_FRACTION` of ``patch``, at least 1."""
+    return max(1, min(patch - 1, round(patch * IMAGE_OVERLAP_FRACTION)))
 
 
 def default_overlap(patch: int) -> int:
@@ -86,6 +98,12 @@ class QuiltOptions:
         measures; above 0, how well the whole overlap agrees counts too, which keeps the
         output's neighbourhoods closer to the sample's (the local fidelity of
         ``benchmarks/bench_quality.py``; plain images default to :data:`IMAGE_SSD_WEIGHT`).
+    usage_weight : float
+        Rule ``"seam"``: a candidate's price is also multiplied by 1 + this times how much of
+        its sample window the patches placed before it took, relative to uniform use (1 on
+        average). 0 (default): off; above 0 the patches spread over the sample, so the output
+        keeps the sample's tones instead of drifting to the parts that match most easily
+        (plain images default to :data:`IMAGE_USAGE_WEIGHT`).
     p : float
         Tolerance of equation (2) (rule ``"paper"``).
     tolerance : float
@@ -132,6 +150,7 @@ class QuiltOptions:
     cut: bool = True
     cut_cost: str = "seam"
     cut_jump: int = CUT_JUMP
+    usage_weight: float = 0.0
 
     def __post_init__(self) -> None:
         patch, overlap = self.patch, self.overlap
@@ -154,6 +173,10 @@ class QuiltOptions:
         if not (0 <= self.ssd_weight and np.isfinite(self.ssd_weight)):  # NaN fails too
             raise BtfquiltError(
                 f"expected ssd_weight >= 0, got {self.ssd_weight}", field="ssd_weight"
+            )
+        if not (0 <= self.usage_weight and np.isfinite(self.usage_weight)):
+            raise BtfquiltError(
+                f"expected usage_weight >= 0, got {self.usage_weight}", field="usage_weight"
             )
         if self.candidates < 1:
             raise BtfquiltError(f"expected at least 1, got {self.candidates}", field="candidates")

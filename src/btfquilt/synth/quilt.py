@@ -104,9 +104,9 @@ def quilt(
         Output (rows, cols): any size.
     patch, overlap, **options
         The fields of :class:`~.options.QuiltOptions` (``rule``, ``candidates``,
-        ``ssd_weight``, ``p``,
-        ``tolerance``, ``seed``, ``tileable``, ``sample_wraps``, ``cut``, ``cut_cost``,
-        ``cut_jump``), which say what they do and hold the defaults.
+        ``ssd_weight``, ``usage_weight``, ``p``, ``tolerance``, ``seed``, ``tileable``,
+        ``sample_wraps``, ``cut``, ``cut_cost``, ``cut_jump``), which say what they do and hold
+        the defaults.
     cut_features : ndarray of shape (Hs, Ws, C'), optional
         Features for the boundary cut (equation 3, weights rho(i) alpha_j); default ``features``.
     identity : ndarray, optional
@@ -174,6 +174,7 @@ def quilt(
         "rule": opts.rule,
         "candidates": opts.candidates,
         "ssd_weight": opts.ssd_weight,
+        "usage_weight": opts.usage_weight,
         "tolerance": opts.tolerance,
         "seed": opts.seed,
         "tileable": opts.tileable,
@@ -224,6 +225,9 @@ class _Quilt:
         self.filled = _zeros((h, w), np.bool_)
         self.indices = _zeros((h, w, 2), np.uint16)
         self.patch_ids = _zeros((h, w), np.uint32)
+        # Where each patch was taken from (-1: not yet), for the usage price.
+        self.origins = np.full((len(self.ys), len(self.xs), 2), -1, np.int64)
+        self.need = waits_for(self.xs, patch, tileable)
         search.share(self._first_masks())
 
     def _first_masks(self) -> list[NDArray[np.bool_]]:
@@ -264,6 +268,14 @@ class _Quilt:
             r0, r1, need, threads, self.place, lambda n: bar.update(before + n - bar.n)
         )
 
+    def _usage(self, r: int, c: int, corners: NDArray[np.intp]) -> NDArray[np.float64]:
+        """How much of each candidate's sample window the patches placed before (r, c) on any
+        number of threads (:func:`.wavefront.waits_for`) took, relative to uniform use."""
+        hs, ws = self.f.shape[:2]
+        return _kernels.usage(
+            self.origins, r, c, self.need[c], corners, self.patch, hs, ws, self.search.wrap
+        )
+
     def place(self, r: int, c: int) -> None:
         """Choose the patch of row ``r``, column ``c`` and place it."""
         ys, xs, patch, h, w, tileable = self.ys, self.xs, self.patch, self.h, self.w, self.tileable
@@ -298,9 +310,11 @@ class _Quilt:
             if opts.rule == "seam":
                 short, corners = _kernels.shortlist(costs, min(opts.candidates, costs.size), span_c)
                 jump = opts.cut_jump
-                if opts.ssd_weight > 0:  # every seam priced in full, then the match added
+                if opts.ssd_weight > 0 or opts.usage_weight > 0:  # every seam priced in full
                     priced = seam_costs(old, placed, g, corners, jump=jump, bound=False, **strips)
                     priced = priced + opts.ssd_weight * costs[short]
+                    if opts.usage_weight > 0:
+                        priced = priced * (1 + opts.usage_weight * self._usage(r, c, corners))
                 elif opts.cut and self.seam:  # the cheapest's cut comes with its price
                     priced, new = seam_choice(old, placed, g, corners, jump=jump, **strips)
                 else:
@@ -315,6 +329,7 @@ class _Quilt:
                 rng = np.random.default_rng((opts.seed, k))
                 pick = int(rng.choice(ok)) if len(ok) else int(np.argmin(costs))
             cy, cx = divmod(pick, span_c)
+        self.origins[r, c] = (cy, cx)
 
         if opts.cut and overlapping:
             if new is None:
