@@ -21,7 +21,16 @@ minimum-error boundary cut) as the reference figure; Embark's ``texture-synthesi
 ``gimp-texturize`` where they are installed, else skipped with the reason. Prints a table, then
 one JSON line, and writes a labelled contact sheet (input, btfquilt, E-F per input, seed 0, 256).
 
+BTFs: the built-in materials and the path-traced ones of benchmarks/_path_traced.py (``--stores``,
+rendered when missing; ``--no-path-traced`` leaves them out), 64 -> 256 with synthesize's
+defaults: the seam ratio at seeds 0-7 (``--btf-seeds``; target at most 1.5) beside random
+tiling's, and on seed 0 the three metrics on three view/light images of the sample and of the
+synthesized texture (the sample rendered from its compressed model, 8-bit sRGB with its 99th
+percentile at 0.9), beside random tiling; their rows join the contact sheet. ``--no-btf``:
+photographs only.
+
     python benchmarks/bench_quality.py [--quick] [--sheet quality_sheet.png] [--seeds 0 1 2]
+        [--no-btf] [--btf-seeds 0 1 ...] [--stores DIR] [--no-path-traced]
 """
 
 from __future__ import annotations
@@ -38,13 +47,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _path_traced import MATERIALS as PATH_TRACED
+from _path_traced import PREFIX, path_traced_store
+from bench_synth import material
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw
 from scipy.signal import correlate
 from scipy.stats import wasserstein_distance
 
+from btfquilt.btf import open_btf
+from btfquilt.color import to_uint8
+from btfquilt.compress import compress, preset
+from btfquilt.sample import MATERIALS
+from btfquilt.synth.btf_synthesis import btf_seam_ratio, render_pair, synthesize
 from btfquilt.synth.image import quilt_image
+from btfquilt.synth.quilt import random_tiling
 
 PATCH = 32
 PATTERNS = Path("/usr/share/gimp/2.0/patterns")
@@ -304,6 +322,86 @@ def peers(tmp: Path) -> tuple[dict[str, Callable[[Image8, int, int], Image8]], l
     return methods, skipped
 
 
+# -- BTFs --------------------------------------------------------------------------------
+
+#: Representative (view, light) pairs, (theta, phi) degrees: light from the side seen from
+#: above, both oblique and facing, a grazing light seen obliquely.
+PAIRS = {
+    "view 0, light 45": ((0.0, 0.0), (45.0, 0.0)),
+    "view 45, light 45": ((45.0, 180.0), (45.0, 0.0)),
+    "view 60, light 75": ((60.0, 90.0), (75.0, 270.0)),
+}
+
+
+def btf_images(model: Any) -> dict[str, Image8]:
+    """The sample at each of :data:`PAIRS`, as 8-bit sRGB with its 99th percentile at 0.9."""
+    out = {}
+    for name, (view, light) in PAIRS.items():
+        img = np.maximum(render_pair(model, view, light), 0)
+        out[name] = to_uint8(img, exposure=0.9 / max(float(np.percentile(img, 99)), 1e-6))
+    return out
+
+
+def btf_quality(
+    seeds: list[int], stores: str, path_traced: bool, tmp: Path
+) -> tuple[list[dict[str, Any]], list[tuple[str, list[tuple[str, Image8]]]]]:
+    """Per material (64 -> 256, patch 32, synthesize's defaults): the seam ratio at each seed
+    beside random tiling's, and on seed 0 the three metrics on the :data:`PAIRS` images."""
+    names = [*MATERIALS, *([PREFIX + n for n in PATH_TRACED] if path_traced else [])]
+    rows, sheet = [], []
+    for name in names:
+        if name.startswith(PREFIX):
+            store, _ = path_traced_store(name[len(PREFIX) :], 64, stores)
+            model = compress(open_btf(store), preset("paper"), progress=False)
+        else:
+            model = material(name, 64, tmp)
+        ratios, random, maps = [], [], {}
+        for seed in seeds:
+            qm, _ = synthesize(model, (256, 256), PATCH, seed=seed, progress=False)
+            rnd = random_tiling(model.size, (256, 256), PATCH, qm.meta["overlap"], seed=seed)
+            ratios.append(btf_seam_ratio(model, qm, samples=None))
+            random.append(btf_seam_ratio(model, rnd, samples=None))
+            maps.setdefault("btfquilt", qm)
+            maps.setdefault("random", rnd)
+        row: dict[str, Any] = {
+            "material": name,
+            "seeds": seeds,
+            "seam_ratio": [round(r, 3) for r in ratios],
+            "seam_ratio_random": [round(r, 3) for r in random],
+        }
+        images = btf_images(model)
+        shown: list[tuple[str, Image8]] = []
+        for pair, img in images.items():
+            for method, qm in maps.items():
+                row[f"{method} {pair}"] = metrics(img, qm.apply(img))
+        first = next(iter(images.values()))
+        shown = [(f"input, {next(iter(PAIRS))}", first)]
+        shown += [(f"{m}, seed {seeds[0]}", qm.apply(first)) for m, qm in maps.items()]
+        rows.append(row)
+        sheet.append((name, shown))
+    return rows, sheet
+
+
+def print_btf(rows: list[dict[str, Any]]) -> None:
+    print("BTFs, 64 -> 256, patch 32: seam ratio per seed (target <= 1.5), random tiling's mean")
+    for r in rows:
+        worst = max(r["seam_ratio"])
+        ratios = " ".join(f"{x:.2f}" for x in r["seam_ratio"])
+        print(
+            f"  {r['material']:<16} {ratios}  (max {worst:.2f}; random "
+            f"{np.mean(r['seam_ratio_random']):.2f})"
+        )
+    print("BTFs, seed 0: a mean / p99, b, c on the view/light images (btfquilt | random tiling)")
+    for r in rows:
+        for pair in PAIRS:
+            q, t = r[f"btfquilt {pair}"], r[f"random {pair}"]
+            print(
+                f"  {r['material']:<16} {pair:<18} {q['a_mean']:6.2f} / {q['a_p99']:6.2f} "
+                f"{q['b']:5.2f} {q['c']:5.2f} | {t['a_mean']:6.2f} / {t['a_p99']:6.2f} "
+                f"{t['b']:5.2f} {t['c']:5.2f}"
+            )
+
+
 # -- report --------------------------------------------------------------------------------
 
 
@@ -327,6 +425,10 @@ def main() -> None:
     p.add_argument("--sizes", type=int, nargs="+", default=[256, 512])
     p.add_argument("--only", nargs="+", help="these inputs only (e.g. 'skimage gravel')")
     p.add_argument("--sheet", default="quality_sheet.png", help="the contact sheet PNG")
+    p.add_argument("--btf-seeds", type=int, nargs="+", default=list(range(8)))
+    p.add_argument("--no-btf", action="store_true", help="photographs only")
+    p.add_argument("--stores", default="/tmp/btfcache", help="folder of the path-traced stores")
+    p.add_argument("--no-path-traced", action="store_true", help="only the built-in materials")
     a = p.parse_args()
     sizes, seeds = ([256], [0]) if a.quick else (a.sizes, a.seeds)
     inputs, skipped = load_inputs()
@@ -354,6 +456,13 @@ def main() -> None:
                     mean = {k: float(np.mean([s[k] for s in per_seed])) for k in per_seed[0]}
                     results.append({"input": name, "size": size, "method": method, **mean})
             sheet.append((name, shown))
+        btf_rows: list[dict[str, Any]] = []
+        if not a.no_btf:
+            btf_seeds = [0] if a.quick else a.btf_seeds
+            btf_rows, btf_sheet = btf_quality(
+                btf_seeds, a.stores, not a.no_path_traced, Path(tmpdir)
+            )
+            sheet += btf_sheet
     contact_sheet(sheet, Path(a.sheet))
     names = list(methods)
     head = f"{'input':<16} {'size':>4} " + " ".join(
@@ -377,8 +486,15 @@ def main() -> None:
         for size in sizes
     }
     print(f"btfquilt's mean (a) at most E-F's: {wins} of {len(inputs)}; seeds {seeds}")
+    if btf_rows:
+        print_btf(btf_rows)
     print(f"contact sheet: {a.sheet}")
-    print(json.dumps({"bench": "quality", "seeds": seeds, "skipped": skipped, "results": results}))
+    print(
+        json.dumps(
+            {"bench": "quality", "seeds": seeds, "skipped": skipped, "results": results,
+             "btf": btf_rows}
+        )
+    )  # fmt: skip
 
 
 if __name__ == "__main__":
