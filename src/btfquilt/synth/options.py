@@ -170,14 +170,10 @@ class QuiltOptions:
             raise BtfquiltError(
                 f"expected one of {CUT_COSTS}, got {self.cut_cost!r}", field="cut_cost"
             )
-        if not (0 <= self.ssd_weight and np.isfinite(self.ssd_weight)):  # NaN fails too
-            raise BtfquiltError(
-                f"expected ssd_weight >= 0, got {self.ssd_weight}", field="ssd_weight"
-            )
-        if not (0 <= self.usage_weight and np.isfinite(self.usage_weight)):
-            raise BtfquiltError(
-                f"expected usage_weight >= 0, got {self.usage_weight}", field="usage_weight"
-            )
+        for name in ("ssd_weight", "usage_weight"):
+            weight = getattr(self, name)
+            if not (0 <= weight and np.isfinite(weight)):  # NaN fails too
+                raise BtfquiltError(f"expected {name} >= 0, got {weight}", field=name)
         if self.candidates < 1:
             raise BtfquiltError(f"expected at least 1, got {self.candidates}", field="candidates")
         if self.cut_jump < 0:

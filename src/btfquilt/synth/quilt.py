@@ -225,7 +225,8 @@ class _Quilt:
         self.filled = _zeros((h, w), np.bool_)
         self.indices = _zeros((h, w, 2), np.uint16)
         self.patch_ids = _zeros((h, w), np.uint32)
-        # Where each patch was taken from (-1: not yet), for the usage price.
+        # Where each patch was taken from (-1: not yet), for the usage price; how many patches
+        # of the row above each column waits for.
         self.origins = np.full((len(self.ys), len(self.xs), 2), -1, np.int64)
         self.need = waits_for(self.xs, patch, tileable)
         search.share(self._first_masks())
@@ -263,9 +264,8 @@ class _Quilt:
         ``threads`` threads (:func:`.wavefront.place_in_wavefront`): the map is the same on any
         number."""
         before = self.placed
-        need = waits_for(self.xs, self.patch, self.tileable)
         self.placed += place_in_wavefront(
-            r0, r1, need, threads, self.place, lambda n: bar.update(before + n - bar.n)
+            r0, r1, self.need, threads, self.place, lambda n: bar.update(before + n - bar.n)
         )
 
     def _usage(self, r: int, c: int, corners: NDArray[np.intp]) -> NDArray[np.float64]:
