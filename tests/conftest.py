@@ -18,12 +18,26 @@ from btfquilt.directions import uniform_hemisphere
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
+def _one_blas_thread() -> None:
+    """One BLAS thread in this worker and in the commands its tests start (OPENBLAS_NUM_THREADS,
+    unless set already). NumPy's OpenBLAS threads every call above a small size; with every core
+    taken by a worker of the suite, each such call waits until its whole thread team is scheduled
+    (see btfquilt._blas), which made in-process compression tests take twice as long."""
+    from threadpoolctl import ThreadpoolController
+
+    threads = int(os.environ.setdefault("OPENBLAS_NUM_THREADS", "1"))
+    ThreadpoolController().limit(limits=threads, user_api="blas")  # NumPy is loaded already
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Load btfquilt's compiled kernels from numba's cache in each process that runs tests (not
-    in pytest-xdist's controller, which runs none), so that no one test is billed for it."""
+    in pytest-xdist's controller, which runs none), so that no one test is billed for it; in
+    pytest-xdist's workers, one BLAS thread each."""
     config = session.config
     if not hasattr(config, "workerinput") and config.getoption("numprocesses", None):
         return
+    if hasattr(config, "workerinput"):
+        _one_blas_thread()
     load_cached_kernels()
 
 

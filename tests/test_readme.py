@@ -6,6 +6,7 @@ The inputs a user brings (a measured zip, a photograph) are made first, under th
 
 from __future__ import annotations
 
+import functools
 import io
 import itertools
 import os
@@ -14,8 +15,11 @@ import shlex
 import signal
 import subprocess
 import sys
+import threading
 import urllib.request
 import zipfile
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -114,29 +118,108 @@ def _view(argv: list[str], folder: Path, env: dict[str, str]) -> None:
         proc.communicate()  # and close the pipes
 
 
+#: Commands that write into their first argument: ``synthesize`` stores its Quilting Map in the
+#: bundle (unless ``-o`` names a file for it).
+IN_PLACE = ("synthesize",)
+
+
+def _writes(argv: list[str]) -> set[str]:
+    out = {os.path.normpath(p) for p in outputs(argv)}
+    if argv[1] in IN_PLACE and not out:
+        out.add(os.path.normpath(argv[2]))
+    return out
+
+
+def _overlap(a: set[str], b: set[str]) -> bool:
+    """Whether a path of ``a`` is one of ``b`` or in one of its folders, or holds one."""
+    return any(p == q or p.startswith(q + "/") or q.startswith(p + "/") for p in a for q in b)
+
+
+def dependencies(commands: list[list[str]], inputs: list[str]) -> list[set[int]]:
+    """For each command, the earlier ones it must wait for: those that write a path it reads or
+    writes, or read a path it writes (the paths: the user's inputs and what earlier commands
+    write, and what lies in them). The others may run at the same time."""
+    known = {os.path.normpath(p) for p in inputs}
+    seen: list[tuple[set[str], set[str]]] = []  # (reads, writes) of each command so far
+    out = []
+    for argv in commands:
+        writes = _writes(argv)
+        tokens = {os.path.normpath(a) for a in argv[2:]} - writes
+        reads = {t for t in tokens if _overlap({t}, known)}
+        out.append(
+            {
+                i
+                for i, (r, w) in enumerate(seen)
+                if _overlap(w, reads | writes) or _overlap(r, writes)
+            }
+        )
+        seen.append((reads, writes))
+        known |= writes
+    return out
+
+
+def _after(waits: list[Future], slots: threading.Semaphore, fn: Callable[[], None]) -> None:
+    for f in waits:
+        f.result()  # a command that failed fails those that wait for it
+    with slots:
+        fn()
+
+
+def test_the_commands_wait_for_what_they_read():
+    cmds = [
+        ["btfquilt", "sample", "--size", "8", "-o", "a.btf.zarr"],
+        ["btfquilt", "info", "a.btf.zarr"],
+        ["btfquilt", "compress", "a.btf.zarr", "-o", "a.btfc"],
+        ["btfquilt", "quilt-image", "brick.png", "-o", "big.png"],
+        ["btfquilt", "synthesize", "a.btfc", "--size", "64"],  # into the bundle
+        ["btfquilt", "render", "a.btfc", "-o", "k.png", "--size", "64x64"],
+        ["btfquilt", "export", "--html", "site/", "a.btfc"],
+        ["btfquilt", "synthesize", "a.btfc", "-o", "b.qmap.npz"],  # into a file of its own
+        ["btfquilt", "sample", "--size", "8", "-o", "a.btf.zarr", "--force"],
+        ["btfquilt", "render", "a.btfc", "--qmap", "b.qmap.npz", "-o", "site/k.png"],
+    ]
+    assert dependencies(cmds, ["brick.png"]) == [
+        set(), {0}, {0}, set(), {2}, {2, 4}, {2, 4}, {2, 4}, {0, 1, 2}, {2, 4, 6, 7},
+    ]  # fmt: skip
+
+
+def _command(argv: list[str], folder: Path, env: dict[str, str]) -> None:
+    runnable = [str(BTFQUILT), *argv[1:]]
+    if argv[1] == "view":
+        _view(runnable, folder, env)
+        return
+    run = subprocess.run(runnable, cwd=folder, env=env, capture_output=True, text=True,
+                         timeout=SECONDS, stdin=subprocess.DEVNULL)  # fmt: skip
+    assert run.returncode == 0, (argv, run.stderr)
+    assert "Traceback" not in run.stderr, (argv, run.stderr)
+    if argv[1] in ("render", "export", "view"):
+        assert "warning" not in run.stderr, (argv, run.stderr)  # the map is the bundle's
+    for out in outputs(argv):
+        assert (folder / out).exists(), (argv, out)
+    if argv[1] == "synthesize":
+        from btfquilt.compress.bundle import open_bundle
+
+        assert open_bundle(folder / argv[2]).holds_quilting_map
+
+
 def test_every_command_runs_as_written(tmp_path):
+    """Each command as soon as those it depends on have ended (:func:`dependencies`), as many
+    at once as there are cores."""
     folder = tmp_path / "user"
     folder.mkdir()
-    measured_zip(folder / "UBO_CORDUROY256.zip")
-    photograph(folder / "brick.png")
+    inputs = ["UBO_CORDUROY256.zip", "brick.png"]
+    measured_zip(folder / inputs[0])
+    photograph(folder / inputs[1])
     env = {**os.environ, "DISPLAY": "", "WAYLAND_DISPLAY": ""}
-    for argv in commands():
-        runnable = [str(BTFQUILT), *argv[1:]]
-        if argv[1] == "view":
-            _view(runnable, folder, env)
-            continue
-        run = subprocess.run(runnable, cwd=folder, env=env, capture_output=True, text=True,
-                             timeout=SECONDS, stdin=subprocess.DEVNULL)  # fmt: skip
-        assert run.returncode == 0, (argv, run.stderr)
-        assert "Traceback" not in run.stderr, (argv, run.stderr)
-        if argv[1] in ("render", "export", "view"):
-            assert "warning" not in run.stderr, (argv, run.stderr)  # the map is the bundle's
-        for out in outputs(argv):
-            assert (folder / out).exists(), (argv, out)
-        if argv[1] == "synthesize":
-            from btfquilt.compress.bundle import open_bundle
-
-            assert open_bundle(folder / argv[2]).holds_quilting_map
+    argvs = commands()
+    slots = threading.Semaphore(os.cpu_count() or 1)
+    with ThreadPoolExecutor(len(argvs)) as pool:
+        runs: list[Future] = []
+        for argv, deps in zip(argvs, dependencies(argvs, inputs), strict=True):
+            job = functools.partial(_command, argv, folder, env)
+            runs.append(pool.submit(_after, [runs[i] for i in sorted(deps)], slots, job))
+        for f in runs:  # the first failure as written
+            f.result()
     knot = np.asarray(Image.open(folder / "knot.png"))
     assert knot.std() > 5  # a well-exposed object, not a black frame
 

@@ -1,4 +1,5 @@
-"""Small BTFs for the compression tests: 16x16 texels, built once per session."""
+"""Small BTFs for the compression tests: 16x16 texels, built once per session; and the large
+synthetic store of the tiled and cluster tests, built once per run."""
 
 from __future__ import annotations
 
@@ -6,9 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from once import made_once
 
 from btfquilt.btf import BTF
 from btfquilt.directions import ubo2003
+
+from .synthetic import dense_bytes, synthetic_store
 
 
 @pytest.fixture(scope="session")
@@ -49,3 +53,17 @@ def smooth_btf() -> BTF:
         * (light.sum(axis=1)[None, :, None, None, None] * tex[None, None] + 0.02)
     ).astype(np.float32)
     return BTF(data, d, d, "smooth")
+
+
+#: The edge of :func:`store80`: 81 x 81 x 80 x 80 texels, 504 MB dense as float32.
+STORE80 = 80
+
+
+@pytest.fixture(scope="session")
+def store80(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
+    """The synthetic 80 x 80 texel store (:func:`~.synthetic.synthetic_store`) at the 81 x 81
+    UBO2003 directions, more than a worker's memory limit of the tiled and cluster tests, and
+    its dense size in bytes as float32. Written once in the whole run (once.py: pytest-xdist's
+    workers share it); for reading only."""
+    path = made_once(tmp_path_factory, "s80.btf.zarr", lambda p: synthetic_store(p, STORE80))
+    return path, dense_bytes(STORE80)

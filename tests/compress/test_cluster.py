@@ -10,19 +10,19 @@ import socket
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
 import pytest
 from interrupt import OnTerminal, bar_count
 
-from btfquilt.btf import BTFWriter, open_btf
+from btfquilt.btf import open_btf
 from btfquilt.compress import compress, load_bundle, preset
 from btfquilt.compress.run import CONNECT_TIMEOUT
 from btfquilt.compress.tiled import LOST_TIMEOUT
-from btfquilt.directions import ubo2003
 
 from .servers import Cluster, free_port
+from .synthetic import synthetic_store
 from .test_tiled import _close
 
 pytest.importorskip("distributed")
@@ -32,37 +32,26 @@ BTFQUILT = [sys.executable, "-m", "btfquilt"]
 SLACK = 20.0
 
 
-def synthetic_store(path: Path, size: int) -> int:
-    """A size x size texel BTF at the 81 x 81 UBO2003 directions (a cosine lobe per texel,
-    view-dependent tint); returns its dense size in bytes as float32."""
-    rng = np.random.default_rng(7)
-    dirs = ubo2003()
-    normal = rng.normal(0, 0.3, (size, size, 2))
-    n = np.concatenate([normal, np.ones((size, size, 1))], axis=-1)
-    n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    albedo = rng.uniform(0.1, 0.8, (size, size, 3))
-    cos = np.clip(np.einsum("lc,hwc->lhw", dirs.vectors, n), 0, None)
-    with BTFWriter(path, dirs, dirs, (size, size)) as w:
-        for v, d in enumerate(dirs.vectors):
-            tint = np.array([1.0, 0.8 + 0.2 * d[2], 0.6 + 0.4 * d[2]])
-            w.write_view(v, (cos[..., None] * albedo * tint).astype(np.float32))
-    return 81 * 81 * size * size * 3 * 4
-
-
-def compress_cmd(store: Path | str, out: Path, address: str, *extra: str) -> list[str]:
-    return [*BTFQUILT, "compress", str(store), "-o", str(out), "--no-holdout", "--tile", "40",
+def compress_cmd(
+    store: Path | str, out: Path, address: str, *extra: str, tile: int = 40
+) -> list[str]:
+    return [*BTFQUILT, "compress", str(store), "-o", str(out), "--no-holdout", "--tile", str(tile),
             "--scheduler", address, *extra]  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def store(tmp_path_factory) -> tuple[Path, int]:
-    path = tmp_path_factory.mktemp("cluster") / "s80.btf.zarr"
-    return path, synthetic_store(path, 80)
-
-
-#: Below the 80 x 80 store's 504 MB as float32, above what a worker holds with btfquilt loaded
-#: and a task's tile.
+#: Below the 80 x 80 store's 504 MB as float32 (conftest's ``store80``), above what a worker
+#: holds with btfquilt loaded and a task's tile.
 MEMORY_LIMIT = "400MiB"
+
+
+@pytest.fixture(scope="module")
+def store40(tmp_path_factory) -> Path:
+    """A 40 x 40 texel synthetic store (126 MB dense): for runs that are stopped after their
+    first tile, not compared. With ``tile=20`` the run has 4 tiles of fit, as the 80 x 80 store
+    has with 40; its first one done, the others (and the texel PCA) are still to run."""
+    path = tmp_path_factory.mktemp("cluster") / "s40.btf.zarr"
+    synthetic_store(path, 40)
+    return path
 
 
 @pytest.fixture(scope="module")
@@ -74,10 +63,10 @@ def cluster(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_cli_on_a_running_cluster(store, cluster, tmp_path) -> None:
+def test_cli_on_a_running_cluster(store80, cluster, tmp_path) -> None:
     """The bundle is the in-memory path's model; no worker went over its limit (the nanny
     would have restarted it under a new address); progress shows as the tasks complete."""
-    path, dense = store
+    path, dense = store80
     assert 400 * 2**20 < dense
     before = cluster.workers()
     out = tmp_path / "c.btfc"
@@ -105,30 +94,36 @@ def _one_line_error(r: subprocess.CompletedProcess, *words: str) -> None:
 
 def test_unreachable_refusing_and_empty_schedulers(pebbles16_24, tmp_path) -> None:
     """A closed port, a server that is not Dask, and a scheduler without workers: each a
-    one-line error within its stated time, nothing written."""
+    one-line error within its stated time, nothing written. The three commands run at once
+    (each waits on its own timeout), each timed from its own start."""
     path = pebbles16_24
-    out = tmp_path / "x.btfc"
-    closed = free_port()
-    r, took = _run(compress_cmd(path, out, f"tcp://127.0.0.1:{closed}"), 60)
-    _one_line_error(r, "--scheduler", "cannot reach")
-    assert took < CONNECT_TIMEOUT + SLACK
-
+    outs = [tmp_path / f"{name}.btfc" for name in ("closed", "silent", "empty")]
     silent = socket.socket()  # accepts connections, says nothing
     silent.bind(("127.0.0.1", 0))
     silent.listen(8)
     try:
-        r, took = _run(compress_cmd(path, out, f"tcp://127.0.0.1:{silent.getsockname()[1]}"), 90)
+        with Cluster() as empty, ThreadPoolExecutor(3) as pool:
+            closed = free_port()
+            while closed == empty.port:  # the scheduler's, not listening yet
+                closed = free_port()
+            addresses = [f"tcp://127.0.0.1:{closed}", f"tcp://127.0.0.1:{silent.getsockname()[1]}"]
+            runs = [pool.submit(_run, compress_cmd(path, outs[0], addresses[0]), 60),
+                    pool.submit(_run, compress_cmd(path, outs[1], addresses[1]), 90)]  # fmt: skip
+            empty.start(tmp_path)
+            runs.append(pool.submit(_run, compress_cmd(path, outs[2], empty.address), 90))
+            (r_closed, t_closed), (r_silent, t_silent), (r_empty, t_empty) = (
+                f.result() for f in runs
+            )
     finally:
         silent.close()
-    _one_line_error(r, "--scheduler", "cannot connect")
-    assert took < 2 * CONNECT_TIMEOUT + SLACK
-
-    with Cluster() as empty:
-        empty.start(tmp_path)
-        r, took = _run(compress_cmd(path, out, empty.address), 90)
-    _one_line_error(r, "has no workers")
-    assert took < 2 * CONNECT_TIMEOUT + SLACK
-    assert not out.exists() and not [p for p in tmp_path.iterdir() if ".btfc" in p.name]
+    _one_line_error(r_closed, "--scheduler", "cannot reach")
+    assert t_closed < CONNECT_TIMEOUT + SLACK
+    _one_line_error(r_silent, "--scheduler", "cannot connect")
+    assert t_silent < 2 * CONNECT_TIMEOUT + SLACK
+    _one_line_error(r_empty, "has no workers")
+    assert t_empty < 2 * CONNECT_TIMEOUT + SLACK
+    assert not any(out.exists() for out in outs)
+    assert not [p for p in tmp_path.iterdir() if ".btfc" in p.name]
 
 
 @pytest.mark.slow
@@ -147,14 +142,14 @@ def test_workers_of_another_version_are_refused(pebbles16_24, tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_workers_lost_mid_run(store, tmp_path) -> None:
-    path, _ = store
+def test_workers_lost_mid_run(store40, tmp_path) -> None:
     out = tmp_path / "c.btfc"
     with Cluster() as c:
         c.start(tmp_path)
         workers = c.add_workers(2, "1GiB")
-        with OnTerminal(compress_cmd(path, out, c.address)) as run:
+        with OnTerminal(compress_cmd(store40, out, c.address, tile=20)) as run:
             run.wait_for(*bar_count("fit lights", 1), timeout=120)
+            assert c.tasks(), "the run ended before its workers were stopped"
             c.stop_workers(workers)
             t = time.monotonic()
             code, text = run.finish(timeout=120)
@@ -168,11 +163,11 @@ def test_workers_lost_mid_run(store, tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_ctrl_c_cancels_the_clusters_tasks(store, cluster, tmp_path) -> None:
-    path, _ = store
+def test_ctrl_c_cancels_the_clusters_tasks(store40, cluster, tmp_path) -> None:
     out = tmp_path / "c.btfc"
-    with OnTerminal(compress_cmd(path, out, cluster.address)) as run:
+    with OnTerminal(compress_cmd(store40, out, cluster.address, tile=20)) as run:
         run.wait_for(*bar_count("fit lights", 1), timeout=120)
+        assert cluster.tasks(), "the run's tasks ended before Ctrl-C"
         run.send_signal(signal.SIGINT)
         code, text = run.finish(timeout=60)
     assert code == 130, text

@@ -19,6 +19,14 @@ def test_paper_preset_recovers_a_function_inside_the_basis(smooth_btf: BTF) -> N
     assert m.coefficients.dtype == np.float16
 
 
+@pytest.fixture(scope="module")
+def paper_psnr(pebbles16_24) -> float:
+    """The PSNR of the paper's preset (no view or texel stage) on the 24-direction pebbles: what
+    the stages are compared with, computed once."""
+    btf = open_btf(pebbles16_24)
+    return model_errors(compress(btf, preset("paper")), btf).psnr()
+
+
 @pytest.mark.parametrize(
     "changes",
     [
@@ -30,7 +38,7 @@ def test_paper_preset_recovers_a_function_inside_the_basis(smooth_btf: BTF) -> N
         {"basis": "hsh", "transfer": "srgb", "quantization": "uint8"},
     ],
 )  # fmt: skip
-def test_each_stage_decodes_consistently(pebbles16_24, changes) -> None:
+def test_each_stage_decodes_consistently(pebbles16_24, paper_psnr, changes) -> None:
     btf = open_btf(pebbles16_24)
     cfg = preset("paper").with_(**changes)
     m = compress(btf, cfg)
@@ -49,7 +57,7 @@ def test_each_stage_decodes_consistently(pebbles16_24, changes) -> None:
     psnr = model_errors(m, btf).psnr()
     assert_close(psnr, _psnr_by_definition(m, btf), "psnr_db")
     if {"view_stage", "texel_stage"} & set(changes):
-        assert psnr < model_errors(compress(btf, preset("paper")), btf).psnr()
+        assert psnr < paper_psnr
 
 
 def _psnr_by_definition(model, btf: BTF) -> float:
@@ -62,10 +70,10 @@ def _psnr_by_definition(model, btf: BTF) -> float:
     return float(10 * np.log10(1.0 / mse))
 
 
-def test_stages_trade_size_for_error(pebbles16_24) -> None:
+def test_stages_trade_size_for_error(pebbles16_24, paper_psnr) -> None:
     btf = open_btf(pebbles16_24)
     base = preset("paper")
-    full = model_errors(compress(btf, base), btf).psnr()
+    full = paper_psnr
     few = base.with_(texel_stage="pca", texel_components=2, quantization="uint8")
     many = base.with_(texel_stage="pca", texel_components=40, quantization="uint8")
     p_few = model_errors(compress(btf, few), btf).psnr()

@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 from tolerances import TILED_VS_MEMORY, TILED_VS_MEMORY_8BIT, assert_close
 
-from btfquilt.btf import BTF, BTFWriter, open_btf
+from btfquilt.btf import BTF, open_btf
 from btfquilt.cli import main
 from btfquilt.compress import compress, model_errors, preset
 from btfquilt.compress._arithmetic import tiles_for, view_sample
 from btfquilt.compress.tiled import compress_tiled
-from btfquilt.directions import ubo2003
 from btfquilt.errors import BtfquiltError
 
 STAGES = {"view_stage": "pca", "view_components": 8, "texel_stage": "pca",
@@ -85,30 +84,11 @@ def test_tiled_cli(pebbles16_24, tmp_path, capsys) -> None:
     assert "--scheduler" in capsys.readouterr().err and not bad.exists()
 
 
-@pytest.fixture(scope="module")
-def big_store(tmp_path_factory) -> tuple:
-    """A synthetic 81 x 81 x 80 x 80 BTF on disk: 504 MB dense as float32, more than a worker's
-    memory limit below. Light dependence: a cosine lobe per texel, view-dependent tint."""
-    rng = np.random.default_rng(7)
-    dirs = ubo2003()
-    h = w = 80
-    normal = rng.normal(0, 0.3, (h, w, 2))
-    n = np.concatenate([normal, np.ones((h, w, 1))], axis=-1)
-    n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    albedo = rng.uniform(0.1, 0.8, (h, w, 3))
-    cos = np.clip(np.einsum("lc,hwc->lhw", dirs.vectors, n), 0, None)  # (L, H, W)
-    path = tmp_path_factory.mktemp("big") / "big.btf.zarr"
-    with BTFWriter(path, dirs, dirs, (h, w)) as wr:
-        for v, d in enumerate(dirs.vectors):
-            tint = np.array([1.0, 0.8 + 0.2 * d[2], 0.6 + 0.4 * d[2]])
-            wr.write_view(v, (cos[..., None] * albedo * tint).astype(np.float32))
-    return path, 81 * 81 * h * w * 3 * 4
-
-
 @pytest.mark.slow
-def test_local_cluster_with_less_memory_than_the_input(big_store) -> None:
+def test_local_cluster_with_less_memory_than_the_input(store80, pebbles16_24) -> None:
+    """The 80 x 80 store (conftest): 504 MB dense as float32, more than a worker's memory."""
     distributed = pytest.importorskip("distributed")
-    path, dense_bytes = big_store
+    path, dense_bytes = store80
     limit = 400 * 2**20  # a worker holds about 200 MB once btfquilt is imported
     assert limit < dense_bytes
     btf = open_btf(path)
@@ -126,5 +106,5 @@ def test_local_cluster_with_less_memory_than_the_input(big_store) -> None:
         # No worker went over its limit: the nanny would have restarted it (new address).
         assert set(client.scheduler_info()["workers"]) == before
     _close(got, compress(btf, cfg))
-    with pytest.raises(BtfquiltError, match="store"):
-        compress_tiled(btf.load(), cfg, client=object())
+    with pytest.raises(BtfquiltError, match="store"):  # a store loaded into memory (a small one)
+        compress_tiled(open_btf(pebbles16_24).load(), cfg, client=object())
