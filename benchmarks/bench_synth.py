@@ -71,7 +71,9 @@ def material(name: str, size: int, tmp: Path) -> CompressedBTF:
 
 #: The paper's method, as the defaults were before the seam rule: equation (1) features, the
 #: overlap the old benchmark used, acceptance within p (equation 2), the overlap-error cut.
-PAPER = dict(features="paper", overlap=6, rule="paper", cut_cost="overlap", cut_jump=1)
+PAPER = dict(
+    features="paper", overlap=6, rule="paper", cut_cost="overlap", cut_jump=1, margin=False
+)
 
 
 def main() -> None:

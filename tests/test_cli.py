@@ -184,7 +184,10 @@ def test_quilting_options_are_the_librarys(capsys, command):
     defaults = options.QuiltOptions()
     if command == "quilt-image":  # quilt_image's defaults
         defaults = dataclasses.replace(
-            defaults, ssd_weight=options.IMAGE_SSD_WEIGHT, usage_weight=options.IMAGE_USAGE_WEIGHT
+            defaults,
+            ssd_weight=options.IMAGE_SSD_WEIGHT,
+            usage_weight=options.IMAGE_USAGE_WEIGHT,
+            margin=options.IMAGE_MARGIN,
         )
     for f in dataclasses.fields(options.QuiltOptions):
         if hasattr(a, f.name) and f.name != "overlap":

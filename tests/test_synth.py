@@ -274,8 +274,11 @@ def test_every_texel_is_written_by_the_patch_its_id_names(texture, size, overlap
     patch = 32
     assume(not tileable or min(size) >= 2 * (patch - overlap))
     qm = quilt(texture, size, patch=patch, overlap=overlap, seed=1, tileable=tileable)
-    ys, xs = _grid(size[0], patch, overlap, tileable), _grid(size[1], patch, overlap, tileable)
-    rows, cols = np.mgrid[: size[0], : size[1]]
+    m = qm.meta["margin"]
+    assert m == (0 if tileable else patch)
+    beyond = m + (patch - overlap if m else 0)  # the margins: top and left, bottom and right
+    ys, xs = (_grid(n + beyond, patch, overlap, tileable) for n in size)
+    rows, cols = np.mgrid[m : m + size[0], m : m + size[1]]  # the map in the grid's frame
     ids = qm.patch_ids.astype(int)
     # The id names the grid patch (row-major); the texel lies inside that patch's square.
     y0, x0 = np.asarray(ys)[ids // len(xs)], np.asarray(xs)[ids % len(xs)]
@@ -288,6 +291,26 @@ def test_every_texel_is_written_by_the_patch_its_id_names(texture, size, overlap
         at = ids == k
         offsets = (qm.indices[..., 0].astype(int) - dy)[at], (qm.indices[..., 1] - dx)[at]
         assert len(np.unique(offsets[0])) == 1 and len(np.unique(offsets[1])) == 1
+
+
+def test_the_margin_leaves_no_patch_matched_on_one_side_in_the_map(texture):
+    """The first row and column of the grid (matched on their left or top only) lie in the
+    margin, and the last rows and columns of the last patches (matched on nothing) beyond the
+    map; without it they line the map's edges."""
+    for margin in (True, False):
+        qm = quilt(texture, (96, 80), 32, 8, seed=2, margin=margin)
+        m = qm.meta["margin"]
+        beyond = m + (24 if margin else 0)
+        ys, xs = (np.asarray(_grid(n + beyond, 32, 8, False)) for n in (96, 80))
+        grid_row, grid_col = np.divmod(qm.patch_ids.astype(int), len(xs))
+        one_sided = (grid_row == 0) | (grid_col == 0)
+        # Texels a patch shows beyond its overlaps with the patches right of and below it.
+        rows, cols = np.mgrid[m : m + 96, m : m + 80]
+        unmatched = ((rows - ys[grid_row] >= 24) & (grid_row == len(ys) - 1)) | (
+            (cols - xs[grid_col] >= 24) & (grid_col == len(xs) - 1)
+        )
+        assert one_sided.any() != margin and unmatched.any() != margin
+        assert qm.indices.shape == (96, 80, 2)
 
 
 def test_same_seed_same_map(texture):
@@ -422,8 +445,13 @@ def test_seam_rule_with_one_candidate_places_the_best_match(texture):
     best = quilt(texture, (80, 80), 32, 8, rule="paper", p=0.0, seed=4)
     one = quilt(texture, (80, 80), 32, 8, rule="seam", candidates=1, seed=4)
     assert one.indices.tobytes() == best.indices.tobytes()
-    more = quilt(texture, (80, 80), 32, 8, rule="seam", candidates=16, seed=4)
-    assert seam_ratio(more, texture) < seam_ratio(one, texture)
+
+    # More candidates find cheaper seams: on average, as a seed may be luckier with one.
+    def mean_ratio(n: int) -> float:
+        maps = [quilt(texture, (80, 80), 32, 8, candidates=n, seed=s) for s in range(4)]
+        return float(np.mean([seam_ratio(qm, texture) for qm in maps]))
+
+    assert mean_ratio(16) < mean_ratio(1)
 
 
 def test_paper_rule_accepts_within_p_and_falls_back_to_the_best(texture):

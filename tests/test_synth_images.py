@@ -178,7 +178,7 @@ def test_ssd_weight_adds_the_match_to_the_seam_price(tmp_path):
 
 
 def test_plain_images_quilt_with_their_own_defaults(tmp_path):
-    from btfquilt.synth.options import IMAGE_USAGE_WEIGHT, image_overlap
+    from btfquilt.synth.options import IMAGE_MARGIN, IMAGE_USAGE_WEIGHT, image_overlap
 
     rng = np.random.default_rng(4)
     image = rng.integers(0, 256, (48, 48, 3)).astype(np.uint8)
@@ -186,6 +186,7 @@ def test_plain_images_quilt_with_their_own_defaults(tmp_path):
     assert qm.meta["overlap"] == image_overlap(24) == 4
     assert qm.meta["ssd_weight"] == IMAGE_SSD_WEIGHT
     assert qm.meta["usage_weight"] == IMAGE_USAGE_WEIGHT
+    assert qm.meta["margin"] == (24 if IMAGE_MARGIN else 0)
     _, given = quilt_image(image, (80, 80), 24, 9, usage_weight=0.0)
     assert given.meta["overlap"] == 9 and given.meta["usage_weight"] == 0.0
 

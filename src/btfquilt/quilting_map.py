@@ -7,8 +7,9 @@ Q(r), the sample's value there. Stored as ``NAME.qmap.npz`` (a NumPy zip, read w
     patch_ids  uint32 (H, W)      which placed patch each texel shows (for seam maps)
     meta       str (JSON)         {"format": "qmap", "version": 1, "sample_shape": [Hs, Ws],
                                    "sample_hash", "patch", "overlap", "p", "rule", "candidates",
-                                   "tolerance", "seed", "tileable", "cut", "cut_cost",
-                                   "cut_jump", "sample_wraps", "features"}
+                                   "ssd_weight", "usage_weight", "tolerance", "seed",
+                                   "tileable", "cut", "cut_cost", "cut_jump", "sample_wraps",
+                                   "margin", "features"}
 
 For the renderer, a map can also live inside the material bundle (``quilting_map.bin``, see
 ``docs/format-bundle.md`` and :func:`btfquilt.compress.bundle.attach_quilting_map`).

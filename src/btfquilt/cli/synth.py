@@ -15,19 +15,23 @@ from ._args import COUNT, MAX_SEED, NONNEGATIVE, SEED, bounded, size
 #: them equal).
 IMAGE_SSD_WEIGHT = 0.15
 IMAGE_USAGE_WEIGHT = 0.2
+IMAGE_MARGIN = False
 IMAGE_OVERLAP = "a sixth of the patch, Efros and Freeman's"
 #: As synth.btf_synthesis.SEAM_SAMPLES, which the help states without importing the library.
 SEAM_SAMPLES = 16
 
 #: The paper's method as ``synthesize`` options (with 32-texel patches), as
 #: benchmarks/bench_synth.py runs it; its help states them.
-PAPER_METHOD = "--overlap 6 --rule paper --cut-cost overlap --cut-jump 1 --features paper"
+PAPER_METHOD = (
+    "--overlap 6 --rule paper --cut-cost overlap --cut-jump 1 --no-margin --features paper"
+)
 
 
 def _add_quilt_options(p: argparse.ArgumentParser, unit: str, image: bool) -> None:
     """The options of the quilting itself, as ``quilt-image`` (``image``) and ``synthesize``
     share them, with the defaults of each."""
     ssd_weight, usage_weight = (IMAGE_SSD_WEIGHT, IMAGE_USAGE_WEIGHT) if image else (0.0, 0.0)
+    margin = IMAGE_MARGIN if image else True
     overlap = IMAGE_OVERLAP if image else (
         "the narrowest of 1/3, 1/2, 5/8, 3/4 of the patch whose first rows of patches join "
         "within a seam ratio of 1.3, else the widest"
@@ -75,6 +79,13 @@ def _add_quilt_options(p: argparse.ArgumentParser, unit: str, image: bool) -> No
         help=f"{unit} the cut may move from one row to the next: 1 as in equation (4), 0 any "
         "number (default 0)",
     )
+    p.add_argument(
+        "--margin",
+        action=argparse.BooleanOptionalAction,
+        default=margin,
+        help="quilt beyond the edges and leave that out, so that no strip of patches matched on "
+        f"one side or none lines them (default {'on' if margin else 'off'})",
+    )
     p.add_argument("--seed", type=SEED, default=0, help=f"0 to {MAX_SEED} (default 0)")
     p.add_argument("--tileable", action="store_true", help="make the output tile seamlessly")
 
@@ -89,6 +100,7 @@ def _quilt_options(a: argparse.Namespace) -> dict[str, Any]:
         "tolerance": a.tolerance,
         "cut_cost": a.cut_cost,
         "cut_jump": a.cut_jump,
+        "margin": a.margin,
         "seed": a.seed,
         "tileable": a.tileable,
     }

@@ -12,7 +12,7 @@ from PIL import Image
 from .._atomic import kind_of
 from ..errors import BtfquiltError
 from ..quilting_map import QuiltingMap
-from .options import IMAGE_SSD_WEIGHT, IMAGE_USAGE_WEIGHT, image_overlap
+from .options import IMAGE_MARGIN, IMAGE_SSD_WEIGHT, IMAGE_USAGE_WEIGHT, image_overlap
 from .quilt import quilt
 
 __all__ = ["load_image", "quilt_image", "seam_overlay"]
@@ -98,11 +98,16 @@ def quilt_image(
 
     Matching runs on the encoded values (perceptually even steps); grey images on one channel.
     The defaults are those of plain images (:data:`~.options.IMAGE_SSD_WEIGHT`): ``overlap``
-    :func:`~.options.image_overlap`, ``ssd_weight`` and ``usage_weight``.
+    :func:`~.options.image_overlap`, ``ssd_weight``, ``usage_weight`` and ``margin``.
     """
     pixels = np.asarray(image)
     overlap = image_overlap(patch) if overlap is None else overlap
-    for name, value in (("ssd_weight", IMAGE_SSD_WEIGHT), ("usage_weight", IMAGE_USAGE_WEIGHT)):
+    defaults = {
+        "ssd_weight": IMAGE_SSD_WEIGHT,
+        "usage_weight": IMAGE_USAGE_WEIGHT,
+        "margin": IMAGE_MARGIN,
+    }
+    for name, value in defaults.items():
         if options.get(name) is None:
             options[name] = value
     grey = bool(np.all(pixels == pixels[..., :1]))

@@ -12,6 +12,7 @@ from .cut import CUT_COSTS
 __all__ = [
     "CANDIDATES",
     "CUT_JUMP",
+    "IMAGE_MARGIN",
     "IMAGE_OVERLAP_FRACTION",
     "IMAGE_SSD_WEIGHT",
     "IMAGE_USAGE_WEIGHT",
@@ -33,6 +34,9 @@ CANDIDATES = 16  # short list of the rule "seam"
 IMAGE_OVERLAP_FRACTION = 1 / 6
 IMAGE_SSD_WEIGHT = 0.15
 IMAGE_USAGE_WEIGHT = 0.2
+#: Plain images quilt no margin: there the first row and column continue the sample verbatim,
+#: which the local fidelity favours.
+IMAGE_MARGIN = False
 CUT_JUMP = 0  # the seam cut moves freely from row to row
 #: Overlaps the automatic choice tries, as fractions of the patch, narrowest (cheapest) first.
 OVERLAP_FRACTIONS = (1 / 3, 1 / 2, 5 / 8, 3 / 4)
@@ -65,9 +69,9 @@ class QuiltOptions:
 
     The defaults give the lowest seam ratios on the built-in materials
     (``benchmarks/bench_synth.py``);
-    ``overlap=round(patch / 6), rule="paper", cut_cost="overlap", cut_jump=1`` is the paper's
-    method. Checked on construction; :meth:`check_fits` checks them against a sample and an
-    output size.
+    ``overlap=round(patch / 6), rule="paper", cut_cost="overlap", cut_jump=1, margin=False``
+    is the paper's method. Checked on construction; :meth:`check_fits` checks them against a
+    sample and an output size.
 
     Parameters
     ----------
@@ -130,6 +134,14 @@ class QuiltOptions:
         How many texels a seam cut may move from one row to the next: 1 as in equation (4),
         0 (default) any number (the texels it moves across are priced too): the cut follows
         the material more closely, at the same cost.
+    margin : bool
+        Quilt beyond the edges (a patch beyond the top and left, a patch step beyond the bottom
+        and right) and leave that out of the map, so that every texel shown comes from a patch
+        matched on two sides and covered where it was matched on none (default). Without it the
+        first row and column of patches are matched on one side only and mostly continue their
+        one neighbour, and the last show their unmatched bottom and right: strips of repeated
+        fragments along the edges. Tileable maps have no edges; plain images default to
+        :data:`IMAGE_MARGIN`.
 
     Raises
     ------
@@ -151,6 +163,7 @@ class QuiltOptions:
     cut_cost: str = "seam"
     cut_jump: int = CUT_JUMP
     usage_weight: float = 0.0
+    margin: bool = True
 
     def __post_init__(self) -> None:
         patch, overlap = self.patch, self.overlap

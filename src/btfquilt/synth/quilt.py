@@ -182,13 +182,17 @@ def quilt(
         "cut_cost": opts.cut_cost,
         "cut_jump": opts.cut_jump,
         "sample_wraps": opts.sample_wraps,
+        "margin": job.margin,
     }
-    return QuiltingMap(job.indices, job.patch_ids, meta)
+    return QuiltingMap(*job.shown(), meta)
 
 
 class _Quilt:
     """One map being quilted with one overlap: its canvases, and each patch chosen and placed
-    (:meth:`place`), on several threads at once where :meth:`run` keeps the patches apart."""
+    (:meth:`place`), on several threads at once where :meth:`run` keeps the patches apart. With
+    the ``margin`` option the canvases reach a patch beyond the map's top and left edges and a
+    patch step beyond its bottom and right (:meth:`shown` leaves them out): there the last row
+    and column would show the bottom and right of their patches, matched on nothing."""
 
     def __init__(
         self,
@@ -200,8 +204,12 @@ class _Quilt:
         search: PatchSearch,
     ) -> None:
         self.f, self.g, self.search, self.opts = f, g, search, opts
-        self.h, self.w = size
         patch, tileable = opts.patch, opts.tileable
+        margin = opts.margin and not tileable
+        self.margin, self.shape = (patch if margin else 0), size
+        beyond = self.margin + (patch - overlap if margin else 0)
+        size = (size[0] + beyond, size[1] + beyond)
+        self.h, self.w = size
         self.patch, self.overlap, self.tileable = patch, overlap, tileable
         self.seam = opts.cut_cost == "seam"
         self.ys = _grid(self.h, patch, overlap, tileable)
@@ -247,17 +255,26 @@ class _Quilt:
         return masks
 
     def trial_rows(self) -> int:
-        """The first rows of patches (at least two) holding :data:`TRIAL_PATCHES`."""
-        return min(len(self.ys), max(2, -(-TRIAL_PATCHES // len(self.xs))))
+        """The first rows of patches (at least two) holding :data:`TRIAL_PATCHES`, beyond those
+        that start in the margin."""
+        hidden = sum(y < self.margin for y in self.ys)
+        return min(len(self.ys), hidden + max(2, -(-TRIAL_PATCHES // len(self.xs))))
 
     def seam_ratio(self, rows: int) -> float:
         """The seam ratio, on the cut features, of the first ``rows`` rows of patches, down to
         where the next row's overlap starts: what the rest of the map leaves as it is (the wrap
         of a tileable map aside)."""
-        bottom = self.h if rows == len(self.ys) else self.ys[rows]
+        bottom = None if rows == len(self.ys) else self.ys[rows]
         meta = {"sample_shape": list(self.g.shape[:2]), "sample_wraps": self.search.wrap}
-        qm = QuiltingMap(self.indices[:bottom], self.patch_ids[:bottom], meta)
-        return seam_ratio(qm, self.g)
+        indices, patch_ids = self.shown(bottom)
+        return seam_ratio(QuiltingMap(indices, patch_ids, meta), self.g)
+
+    def shown(self, bottom: int | None = None) -> tuple[NDArray[np.uint16], NDArray[np.uint32]]:
+        """The indices and patch ids of the map (down to canvas row ``bottom``): the canvases
+        less the margins."""
+        m, (h, w) = self.margin, self.shape
+        rows, cols = slice(m, m + h if bottom is None else min(bottom, m + h)), slice(m, m + w)
+        return self.indices[rows, cols], self.patch_ids[rows, cols]
 
     def run(self, r0: int, r1: int, threads: int, bar: Any) -> None:
         """Place the patches of rows ``r0`` .. ``r1`` - 1 (the rows above are placed) on
