@@ -18,7 +18,8 @@ scikit-image``); Debian gimp-data's patterns brick, burlap, stone33 (centre 128)
 256, seed 0), seeds 0-2, 32-pixel patches. Methods: btfquilt's defaults; a plain Efros-Freeman
 written below (overlap 5, a random candidate within 1.1x the best overlap error, the
 minimum-error boundary cut) as the reference figure; Embark's ``texture-synthesis`` and
-``gimp-texturize`` where they are installed, else skipped with the reason. Prints a table, then
+``gimp-texturize``, installed now where missing (:data:`EMBARK_INSTALL`, :data:`TEXTURIZE_INSTALL`
+as root; at most ``--install-minutes`` each), else skipped with the reason. Prints a table, then
 one JSON line, and writes a labelled contact sheet (input, btfquilt, E-F per input, seed 0, 256).
 
 BTFs: the built-in materials and the path-traced ones of benchmarks/_path_traced.py (``--stores``,
@@ -36,7 +37,9 @@ photographs only.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import os
 import shutil
 import struct
 import subprocess
@@ -268,8 +271,17 @@ def btfquilt(img: Image8, size: int, seed: int) -> Image8:
     return out
 
 
-def embark(img: Image8, size: int, seed: int, tmp: Path) -> Image8:
-    exe = shutil.which("texture-synthesis") or str(Path.home() / ".cargo/bin/texture-synthesis")
+def _embark_exe() -> Path:
+    return Path(shutil.which("texture-synthesis") or Path.home() / ".cargo/bin/texture-synthesis")
+
+
+def _texturize_found() -> bool:
+    plugin = list(Path("/usr/lib/gimp").glob("*/plug-ins/texturize*"))
+    return bool(shutil.which("gimp-console-2.10") and plugin)
+
+
+def embark(img: Image8, size: int, seed: int, *, tmp: Path) -> Image8:
+    exe = str(_embark_exe())
     Image.fromarray(img).save(tmp / "in.png")
     cmd = [exe, "--out-size", f"{size}x{size}", "--seed", str(seed), "--out", str(tmp / "e.png")]
     subprocess.run([*cmd, "generate", str(tmp / "in.png")], check=True, capture_output=True)
@@ -277,7 +289,7 @@ def embark(img: Image8, size: int, seed: int, tmp: Path) -> Image8:
         return np.asarray(im.convert("RGB"))
 
 
-def texturize(img: Image8, size: int, seed: int, tmp: Path) -> Image8:
+def texturize(img: Image8, size: int, seed: int, *, tmp: Path) -> Image8:
     """Graphcut textures (Kwatra 2003) as Debian's gimp-texturize has them; the whole input is
     its patch, overlapping by a third of its side; it takes no seed."""
     Image.fromarray(img).save(tmp / "in.png")
@@ -297,28 +309,55 @@ def texturize(img: Image8, size: int, seed: int, tmp: Path) -> Image8:
         return np.asarray(im.convert("RGB"))
 
 
-def peers(tmp: Path) -> tuple[dict[str, Callable[[Image8, int, int], Image8]], list[str]]:
+#: The peers' installs, from the registries at benchmark time: the commands, in turn.
+EMBARK_INSTALL = [["cargo", "install", "--locked", "texture-synthesis-cli", "--version", "0.8.3"]]
+TEXTURIZE_INSTALL = [
+    ["apt-get", "update", "-qq"],
+    ["apt-get", "install", "-y", "-qq", "--no-install-recommends", "gimp-texturize"],
+]
+
+
+def _install(name: str, commands: list[list[str]], minutes: float) -> str | None:
+    """Run a peer's install commands; the reason it did not install, or None."""
+    for cmd in commands:
+        line = " ".join(cmd)
+        exe = shutil.which(cmd[0]) or str(Path.home() / ".cargo/bin" / cmd[0])
+        if not Path(exe).is_file():
+            return f"{name}: skipped: {cmd[0]} not found, to run {line}"
+        if cmd[0] == "apt-get" and os.geteuid() != 0:
+            return f"{name}: skipped: not installed, and {line} needs root"
+        print(f"{name}: {line} (at most {minutes:g} minutes)", flush=True)
+        try:
+            subprocess.run([exe, *cmd[1:]], check=True, capture_output=True, timeout=minutes * 60)
+        except subprocess.TimeoutExpired:
+            return f"{name}: skipped: {line} did not finish in {minutes:g} minutes"
+        except subprocess.CalledProcessError as e:
+            last = (e.stderr or b"").decode(errors="replace").strip().splitlines()[-1:] or ["?"]
+            return f"{name}: skipped: {line} failed: {last[0]}"
+    return None
+
+
+def peers(
+    tmp: Path, install_minutes: float
+) -> tuple[dict[str, Callable[[Image8, int, int], Image8]], list[str]]:
+    """The methods compared: btfquilt, the plain Efros-Freeman, and the peers that are installed
+    or install now; the reasons of those skipped."""
     methods: dict[str, Callable[[Image8, int, int], Image8]] = {
         "btfquilt": btfquilt,
         "E-F": lambda img, size, seed: efros_freeman(img, size, seed=seed),
     }
     skipped = []
-    exe = shutil.which("texture-synthesis") or Path.home() / ".cargo/bin/texture-synthesis"
-    if Path(exe).is_file():
-        methods["embark"] = lambda img, size, seed: embark(img, size, seed, tmp)
-    else:
-        skipped.append(
-            "embark: skipped: texture-synthesis not installed "
-            "(cargo install --locked texture-synthesis-cli did not finish in 3 minutes here)"
-        )
-    plugin = list(Path("/usr/lib/gimp").glob("*/plug-ins/texturize*"))
-    if shutil.which("gimp-console-2.10") and plugin:
-        methods["graphcut"] = lambda img, size, seed: texturize(img, size, seed, tmp)
-    else:
-        skipped.append(
-            "graphcut: skipped: gimp-texturize (GIMP 2.10) not installed "
-            "(apt-get install gimp-texturize)"
-        )
+    for name, found, commands, run in (
+        ("embark", lambda: _embark_exe().is_file(), EMBARK_INSTALL, embark),
+        ("graphcut", _texturize_found, TEXTURIZE_INSTALL, texturize),
+    ):
+        reason = None if found() else _install(name, commands, install_minutes)
+        if reason is None and not found():
+            reason = f"{name}: skipped: not found after {' '.join(commands[-1])}"
+        if reason:
+            skipped.append(reason)
+        else:
+            methods[name] = functools.partial(run, tmp=tmp)
     return methods, skipped
 
 
@@ -429,6 +468,9 @@ def main() -> None:
     p.add_argument("--no-btf", action="store_true", help="photographs only")
     p.add_argument("--stores", default="/tmp/btfcache", help="folder of the path-traced stores")
     p.add_argument("--no-path-traced", action="store_true", help="only the built-in materials")
+    p.add_argument(
+        "--install-minutes", type=float, default=20, help="time each peer's install may take"
+    )
     a = p.parse_args()
     sizes, seeds = ([256], [0]) if a.quick else (a.sizes, a.seeds)
     inputs, skipped = load_inputs()
@@ -437,7 +479,7 @@ def main() -> None:
     results: list[dict[str, Any]] = []
     sheet: list[tuple[str, list[tuple[str, Image8]]]] = []
     with tempfile.TemporaryDirectory() as tmpdir:
-        methods, peer_skips = peers(Path(tmpdir))
+        methods, peer_skips = peers(Path(tmpdir), a.install_minutes)
         skipped += peer_skips
         for line in skipped:
             print(line)
