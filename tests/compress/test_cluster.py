@@ -33,22 +33,25 @@ SLACK = 20.0
 
 
 def compress_cmd(
-    store: Path | str, out: Path, address: str, *extra: str, tile: int = 40
+    store: Path | str, out: Path, address: str, *extra: str, tile: int = 24
 ) -> list[str]:
     return [*BTFQUILT, "compress", str(store), "-o", str(out), "--no-holdout", "--tile", str(tile),
             "--scheduler", address, *extra]  # fmt: skip
 
 
 #: Below the 80 x 80 store's 504 MB as float32 (conftest's ``store80``), above what a worker
-#: holds with btfquilt loaded and a task's tile.
-MEMORY_LIMIT = "400MiB"
+#: holds with btfquilt loaded, its kernels compiled (up to 280 MiB on a fresh clone, whose
+#: kernel cache is empty) and a task's 24 x 24 tile (45 MB as float32); the nanny restarts a
+#: worker at 95 % of it.
+MEMORY_LIMIT_MIB = 460
+MEMORY_LIMIT = f"{MEMORY_LIMIT_MIB}MiB"
 
 
 @pytest.fixture(scope="module")
 def store40(tmp_path_factory) -> Path:
     """A 40 x 40 texel synthetic store (126 MB dense): for runs that are stopped after their
-    first tile, not compared. With ``tile=20`` the run has 4 tiles of fit, as the 80 x 80 store
-    has with 40; its first one done, the others (and the texel PCA) are still to run."""
+    first tile, not compared. With ``tile=20`` the run has 4 tiles of fit: its first one done,
+    the others (and the texel PCA) are still to run."""
     path = tmp_path_factory.mktemp("cluster") / "s40.btf.zarr"
     synthetic_store(path, 40)
     return path
@@ -67,7 +70,7 @@ def test_cli_on_a_running_cluster(store80, cluster, tmp_path) -> None:
     """The bundle is the in-memory path's model; no worker went over its limit (the nanny
     would have restarted it under a new address); progress shows as the tasks complete."""
     path, dense = store80
-    assert 400 * 2**20 < dense
+    assert MEMORY_LIMIT_MIB * 2**20 < dense
     before = cluster.workers()
     out = tmp_path / "c.btfc"
     with OnTerminal(compress_cmd(path, out, cluster.address)) as run:

@@ -89,7 +89,7 @@ def test_local_cluster_with_less_memory_than_the_input(store80, pebbles16_24) ->
     """The 80 x 80 store (conftest): 504 MB dense as float32, more than a worker's memory."""
     distributed = pytest.importorskip("distributed")
     path, dense_bytes = store80
-    limit = 400 * 2**20  # a worker holds about 200 MB once btfquilt is imported
+    limit = 460 * 2**20  # a worker holds up to 280 MiB with btfquilt's kernels compiled
     assert limit < dense_bytes
     btf = open_btf(path)
     cfg = preset("paper").with_(light_order=3, **STAGES)
