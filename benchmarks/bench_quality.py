@@ -409,7 +409,6 @@ def btf_quality(
             "seam_ratio_random": [round(r, 3) for r in random],
         }
         images = btf_images(model)
-        shown: list[tuple[str, Image8]] = []
         for pair, img in images.items():
             for method, qm in maps.items():
                 row[f"{method} {pair}"] = metrics(img, qm.apply(img))

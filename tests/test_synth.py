@@ -23,6 +23,7 @@ from btfquilt.synth.quilt import (
     TRIAL_PATCHES,
     TRIAL_SEAM_RATIO,
     _grid,
+    _margins,
     random_tiling,
     seam_ratio_against_random,
 )
@@ -274,10 +275,9 @@ def test_every_texel_is_written_by_the_patch_its_id_names(texture, size, overlap
     patch = 32
     assume(not tileable or min(size) >= 2 * (patch - overlap))
     qm = quilt(texture, size, patch=patch, overlap=overlap, seed=1, tileable=tileable)
-    m = qm.meta["margin"]
-    assert m == (0 if tileable else patch)
-    beyond = m + (patch - overlap if m else 0)  # the margins: top and left, bottom and right
-    ys, xs = (_grid(n + beyond, patch, overlap, tileable) for n in size)
+    m, after = _margins(patch, overlap, not tileable)
+    assert qm.meta["margin"] == m == (0 if tileable else patch)
+    ys, xs = (_grid(n + m + after, patch, overlap, tileable) for n in size)
     rows, cols = np.mgrid[m : m + size[0], m : m + size[1]]  # the map in the grid's frame
     ids = qm.patch_ids.astype(int)
     # The id names the grid patch (row-major); the texel lies inside that patch's square.
@@ -299,9 +299,9 @@ def test_the_margin_leaves_no_patch_matched_on_one_side_in_the_map(texture):
     map; without it they line the map's edges."""
     for margin in (True, False):
         qm = quilt(texture, (96, 80), 32, 8, seed=2, margin=margin)
-        m = qm.meta["margin"]
-        beyond = m + (24 if margin else 0)
-        ys, xs = (np.asarray(_grid(n + beyond, 32, 8, False)) for n in (96, 80))
+        m, after = _margins(32, 8, margin)
+        assert qm.meta["margin"] == m
+        ys, xs = (np.asarray(_grid(n + m + after, 32, 8, False)) for n in (96, 80))
         grid_row, grid_col = np.divmod(qm.patch_ids.astype(int), len(xs))
         one_sided = (grid_row == 0) | (grid_col == 0)
         # Texels a patch shows beyond its overlaps with the patches right of and below it.

@@ -63,6 +63,13 @@ def _grid(n: int, patch: int, overlap: int, tileable: bool) -> list[int]:
     return [i * step for i in range(k)]
 
 
+def _margins(patch: int, overlap: int, margin: bool) -> tuple[int, int]:
+    """Texels quilted beyond the map's top and left, and beyond its bottom and right, with the
+    ``margin`` option: a patch, which holds the first row and column of the grid; a patch step,
+    which holds the last ones' bottom and right, matched on nothing."""
+    return (patch, patch - overlap) if margin else (0, 0)
+
+
 Index = tuple[slice | NDArray[np.intp], ...]
 
 
@@ -190,9 +197,8 @@ def quilt(
 class _Quilt:
     """One map being quilted with one overlap: its canvases, and each patch chosen and placed
     (:meth:`place`), on several threads at once where :meth:`run` keeps the patches apart. With
-    the ``margin`` option the canvases reach a patch beyond the map's top and left edges and a
-    patch step beyond its bottom and right (:meth:`shown` leaves them out): there the last row
-    and column would show the bottom and right of their patches, matched on nothing."""
+    the ``margin`` option the canvases reach beyond the map's edges (:func:`_margins`;
+    :meth:`shown` leaves that out)."""
 
     def __init__(
         self,
@@ -205,10 +211,9 @@ class _Quilt:
     ) -> None:
         self.f, self.g, self.search, self.opts = f, g, search, opts
         patch, tileable = opts.patch, opts.tileable
-        margin = opts.margin and not tileable
-        self.margin, self.shape = (patch if margin else 0), size
-        beyond = self.margin + (patch - overlap if margin else 0)
-        size = (size[0] + beyond, size[1] + beyond)
+        self.margin, after = _margins(patch, overlap, opts.margin and not tileable)
+        self.shape = size
+        size = (size[0] + self.margin + after, size[1] + self.margin + after)
         self.h, self.w = size
         self.patch, self.overlap, self.tileable = patch, overlap, tileable
         self.seam = opts.cut_cost == "seam"
